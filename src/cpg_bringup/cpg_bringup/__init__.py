@@ -1,0 +1,1 @@
+"""Composition of the stack: launcher, topic recorder, in-process closed loop, scenarios and analyses."""

@@ -1,0 +1,1 @@
+"""Flapping-wing vehicle simulator: blade-element aerodynamics on a 6-DOF rigid body (Eq. 4-17, 21-22), as a hardware-in-the-loop stand-in node."""

@@ -1,0 +1,20 @@
+# State of the CPG network (Fig. 6b of Dorothy and Chung), published by
+# cpg_network_node. SI units.
+std_msgs/Header header
+
+float64 frequency_hz
+float64 sigma
+
+# Oscillator i: Hopf state x_i = (u_i - a_i, v_i) of Eq. (1), the joint command it
+# drives after the pattern layer, and that command's exact time derivative.
+string[] joint_names
+float64[] x
+float64[] v
+float64[] position_rad
+float64[] velocity_rad_s
+
+# Synchronization error per graph edge (Section III): first element of
+# x_i - R(Delta_ij) rho_i / rho_j x_j, as an angle [rad].
+string[] edge_leaders
+string[] edge_followers
+float64[] sync_errors_rad

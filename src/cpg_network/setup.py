@@ -1,0 +1,28 @@
+"""Install cpg_network as an ament_python package (ros2 run finds lib/cpg_network/<exe>)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'cpg_network'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='CPG flapping-flight maintainers',
+    maintainer_email='maintainers@cpg-flight.dev',
+    description='Coupled Hopf-oscillator central pattern generator (Eq. 1-3) and its ROS 2 node.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'cpg_network_node = cpg_network.node:main',
+        ],
+    },
+)
