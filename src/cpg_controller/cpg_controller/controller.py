@@ -1,0 +1,396 @@
+"""Outer-loop flight control through CPG parameters (Dorothy and Chung, Sections II.C, III).
+
+The controller sees the vehicle's state in the paper's aerospace axes (world NED,
+body FRD) and answers with a `CpgCommand`: frequency, bifurcation parameter,
+amplitudes, biases and phase offsets of the CPG network. It never touches a joint
+or a force: all control acts through the CPG, as in the paper.
+
+Laws (each gain is a field of `ControllerSettings`; angles in rad):
+
+* Flapping, longitudinal (Eq. 18-19): the lead-lag/pitch phase difference of both
+  wings, Delta_32 = Delta_76 = Delta_0 - K theta_b - K_q q. The paper's law is the
+  proportional term; it mentions "derivative feedback for lead-lag coupling" in
+  the turn, which is the K_q q term here. Delta_0 selects climb or descent.
+* Flapping, frequency: f = f_0 (+ k_f_climb * climb-rate error), held constant
+  while `hold_frequency` is set (the paper's omega_dot = 0 during the turn).
+* Lateral, symmetry breaking of the pitch phase (Eq. 20):
+  Delta_65 = Delta + delta, Delta_21 = Delta - delta.
+* Lateral, lead-lag amplitude breaking for yaw damping (Section III):
+  rho_3 = rho_ll + dr, rho_7 = rho_ll - dr with dr = k_r r (+ k_phi phi + k_p p,
+  roll terms that go beyond the paper; zero unless set), switched by
+  `yaw_damping`.
+* Gliding (sigma = -1): PID on the lead-lag bias from the body pitch error and on
+  the flapping-angle bias from the flight-path-angle error; integral-only on the
+  wing pitch bias from the wing angle-of-attack error, for a constant wing angle
+  of attack (Section II.C, end).
+
+The transition between gliding and flapping ramps sigma linearly over
+`transition_s` (sigma = -1 .. +1); the Hopf radius follows sqrt(max(sigma, 0)) rho,
+so the flapping amplitude grows smoothly instead of jumping.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+RIGHT_JOINTS = ('right_flap', 'right_pitch', 'right_lead_lag')
+LEFT_JOINTS = ('left_flap', 'left_pitch', 'left_lead_lag')
+JOINTS = RIGHT_JOINTS + LEFT_JOINTS
+MODES = ('gliding', 'flapping')
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """What the controller measures, in the paper's axes (NED world, FRD body), SI units.
+
+    position_ned_m (3,), velocity_frd_m_s (3,) body-axis velocity, euler_rad (3,)
+    roll, pitch, yaw (Z-Y-X), rates_frd_rad_s (3,) body rates p, q, r.
+    """
+
+    t: float
+    position_ned_m: np.ndarray
+    velocity_frd_m_s: np.ndarray
+    euler_rad: np.ndarray
+    rates_frd_rad_s: np.ndarray
+
+    @property
+    def climb_rate_m_s(self) -> float:
+        """Vertical speed upward [m/s], from the body velocity and attitude."""
+        phi, theta, _ = self.euler_rad
+        u, v, w = self.velocity_frd_m_s
+        # -d(z_ned)/dt for a Z-Y-X attitude.
+        return float(u * math.sin(theta) - v * math.sin(phi) * math.cos(theta)
+                     - w * math.cos(phi) * math.cos(theta))
+
+    @property
+    def angle_of_attack_rad(self) -> float:
+        u, _, w = self.velocity_frd_m_s
+        return math.atan2(w, u)
+
+    def is_finite(self) -> bool:
+        return all(np.all(np.isfinite(a)) for a in (
+            self.position_ned_m, self.velocity_frd_m_s, self.euler_rad, self.rates_frd_rad_s)
+        ) and math.isfinite(self.t)
+
+
+@dataclass(frozen=True)
+class CpgCommand:
+    """CPG parameters as the controller sets them (mirrors cpg_interfaces/CpgParameters).
+
+    phase_offsets maps (leader, follower) -> Delta_ij [rad]: the leader leads by it.
+    """
+
+    frequency_hz: float
+    sigma: float
+    split_cycle_delta_rad_s: float
+    coupling_gain: float
+    convergence_rate: float
+    amplitudes_rad: Mapping[str, float]
+    biases_rad: Mapping[str, float]
+    phase_offsets_rad: Mapping[tuple, float]
+
+
+def _deg(x: float) -> float:
+    return math.radians(x)
+
+
+def wrap_angle(x: float) -> float:
+    """x wrapped to [-pi, pi) [rad]."""
+    return (x + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Every gain, setpoint and rate of the controller. SI units, angles in rad.
+
+    Build from a mapping whose angle keys end in `_deg` with `from_mapping`; the
+    ROS node declares each field (angles as `<name>_deg`) as a parameter.
+    """
+
+    mode: str = 'flapping'
+    transition_s: float = 0.5          # sigma ramp time between modes [s]
+    # CPG network constants (Table 1).
+    coupling_gain: float = 50.0        # k
+    convergence_rate: float = 10.0     # lambda
+    split_cycle_delta_rad_s: float = 0.0
+    amp_flap: float = _deg(50.0)       # rho_1 = rho_5
+    amp_pitch: float = _deg(30.0)      # rho_2 = rho_6
+    amp_lead_lag: float = _deg(15.0)   # rho_3 = rho_7
+    bias_flap: float = 0.0             # a_1 = a_5
+    bias_pitch: float = 0.0            # a_2 = a_6
+    bias_lead_lag: float = _deg(-5.0)  # a_3 = a_7
+    # Flapping, longitudinal (Eq. 19) and frequency.
+    frequency_hz: float = 9.0
+    hold_frequency: bool = False
+    k_f_climb: float = 0.0             # Hz per (m/s) of climb-rate error
+    climb_rate_ref: float = 0.0        # [m/s]
+    frequency_min_hz: float = 2.0
+    frequency_max_hz: float = 20.0
+    delta_nominal: float = _deg(90.0)  # Delta of Eq. 20 (nominal Delta_21 = Delta_65)
+    delta0: float = _deg(-180.0)       # Delta_0 of Eq. 19
+    k_theta: float = 0.0               # K of Eq. 19 [rad/rad]
+    k_q: float = 0.0                   # derivative feedback on pitch rate [rad/(rad/s)]
+    theta_ref: float = 0.0             # zero point of the pitch feedback [rad]
+    delta32_limit: float = _deg(120.0)  # |Delta_32 - Delta_0| saturation [rad]
+    # Lateral.
+    asym_delta: float = 0.0            # delta of Eq. 20 [rad]
+    yaw_damping: bool = True
+    k_r: float = 0.0                   # lead-lag amplitude difference per yaw rate [rad/(rad/s)]
+    k_phi: float = 0.0                 # ... per roll angle [rad/rad] (beyond the paper)
+    k_p: float = 0.0                   # ... per roll rate [rad/(rad/s)] (beyond the paper)
+    k_asym_phi: float = 0.0            # pitch-phase asymmetry per roll error (beyond the paper)
+    k_asym_p: float = 0.0              # pitch-phase asymmetry per roll rate (beyond the paper)
+    roll_ref: float = 0.0              # [rad]
+    lead_lag_diff_limit: float = _deg(10.0)
+    # Gliding (sigma = -1).
+    glide_theta_ref: float = 0.0
+    glide_gamma_ref: float = _deg(-10.0)
+    glide_alpha_w_ref: float = _deg(8.0)
+    glide_kp_lead_lag: float = 0.0
+    glide_ki_lead_lag: float = 0.0
+    glide_kd_lead_lag: float = 0.0
+    glide_kp_flap: float = 0.0
+    glide_ki_flap: float = 0.0
+    glide_kd_flap: float = 0.0
+    glide_ki_pitch: float = 0.0
+    glide_bias_limit: float = _deg(30.0)
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f'{f.name} = {value}: must be a finite number')
+        if self.mode not in MODES:
+            raise ValueError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
+        positive = ('transition_s', 'convergence_rate', 'amp_flap', 'amp_pitch', 'amp_lead_lag',
+                    'frequency_hz', 'frequency_min_hz', 'frequency_max_hz')
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name} = {getattr(self, name)}: must be > 0')
+        if self.coupling_gain < 0.0:
+            raise ValueError(f'coupling_gain = {self.coupling_gain}: must be >= 0')
+        if self.frequency_min_hz > self.frequency_max_hz:
+            raise ValueError(
+                f'frequency_min_hz = {self.frequency_min_hz} > frequency_max_hz = '
+                f'{self.frequency_max_hz}: the range is empty')
+        if not self.frequency_min_hz <= self.frequency_hz <= self.frequency_max_hz:
+            raise ValueError(
+                f'frequency_hz = {self.frequency_hz}: must lie in [frequency_min_hz, '
+                f'frequency_max_hz] = [{self.frequency_min_hz}, {self.frequency_max_hz}]')
+        omega = 2.0 * math.pi * self.frequency_hz
+        if not 0.0 <= self.split_cycle_delta_rad_s < omega / 2.0:
+            raise ValueError(
+                f'split_cycle_delta_rad_s = {self.split_cycle_delta_rad_s}: must be in '
+                f'[0, omega/2) = [0, {omega / 2.0:.3f}) rad/s (Eq. 3 needs omega - 2 delta > 0)')
+        for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit'):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
+        if self.lead_lag_diff_limit >= self.amp_lead_lag:
+            # rho_3 - dr must stay > 0 (the Hopf radius of Eq. 1 is positive).
+            raise ValueError(
+                f'lead_lag_diff_limit = {math.degrees(self.lead_lag_diff_limit):.2f} deg must be '
+                f'below amp_lead_lag = {math.degrees(self.amp_lead_lag):.2f} deg')
+
+    @classmethod
+    def field_names(cls) -> tuple:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def angle_fields(cls) -> frozenset:
+        """Fields in rad (or rad per unit), exposed to people in degrees as `<name>_deg`."""
+        return ANGLE_FIELDS
+
+    @classmethod
+    def from_mapping(cls, values: Mapping, base: 'ControllerSettings | None' = None):
+        """Settings from `values` (angle fields may be given as `<name>_deg`), over `base`."""
+        changes = to_internal(values)
+        return dataclasses.replace(base or cls(), **changes)
+
+    def replace(self, **changes) -> 'ControllerSettings':
+        return dataclasses.replace(self, **changes)
+
+
+ANGLE_FIELDS = frozenset({
+    'amp_flap', 'amp_pitch', 'amp_lead_lag', 'bias_flap', 'bias_pitch', 'bias_lead_lag',
+    'delta_nominal', 'delta0', 'theta_ref', 'delta32_limit', 'asym_delta', 'roll_ref',
+    'lead_lag_diff_limit', 'glide_theta_ref', 'glide_gamma_ref', 'glide_alpha_w_ref',
+    'glide_bias_limit',
+})
+
+
+def to_internal(values: Mapping) -> dict:
+    """Map people's names (`x_deg` in degrees) to settings fields (`x` in rad).
+
+    Unknown names raise ValueError naming them and the accepted names.
+    """
+    names = set(ControllerSettings.field_names())
+    out = {}
+    for key, value in values.items():
+        if key.endswith('_deg') and key[:-4] in ANGLE_FIELDS:
+            out[key[:-4]] = math.radians(float(value))
+        elif key in names:
+            default = getattr(ControllerSettings, key, None)
+            if isinstance(default, bool):
+                out[key] = bool(value)
+            elif isinstance(default, str):
+                out[key] = str(value)
+            else:
+                out[key] = float(value)
+        else:
+            raise ValueError(
+                f'unknown controller setting {key!r}; angles are given as <name>_deg, '
+                f'see cpg_controller.controller.ControllerSettings for the list')
+    return out
+
+
+def to_people(settings: ControllerSettings) -> dict:
+    """The settings as people see them: angle fields as `<name>_deg` in degrees."""
+    out = {}
+    for name in ControllerSettings.field_names():
+        value = getattr(settings, name)
+        if name in ANGLE_FIELDS:
+            out[name + '_deg'] = math.degrees(value)
+        else:
+            out[name] = value
+    return out
+
+
+@dataclass
+class _Pid:
+    """PID with the derivative on the measurement and a clamped integral (anti-windup)."""
+
+    integral: float = 0.0
+    last_error: float | None = None
+
+    def update(self, error: float, rate: float, dt: float, kp: float, ki: float, kd: float,
+               limit: float) -> float:
+        if ki > 0.0:
+            self.integral = float(np.clip(self.integral + error * dt, -limit / ki, limit / ki))
+        return float(np.clip(kp * error + ki * self.integral - kd * rate, -limit, limit))
+
+
+@dataclass
+class ControllerState:
+    """The controller's internal state (integrators, ramps, held values)."""
+
+    sigma: float = 1.0
+    frequency_hz: float | None = None
+    held_frequency_hz: float | None = None
+    lead_lag_pid: _Pid = field(default_factory=_Pid)
+    flap_pid: _Pid = field(default_factory=_Pid)
+    pitch_integral: float = 0.0
+    last_t: float | None = None
+
+
+class FlightController:
+    """The outer loop: `update(state) -> CpgCommand` at a fixed control period.
+
+    Args:
+        settings: gains and setpoints; `set_settings` replaces them while flying.
+        period_s: the control period T_c [s].
+    """
+
+    def __init__(self, settings: ControllerSettings | None = None, period_s: float = 0.01):
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise ValueError(f'period_s = {period_s}: must be a positive number of seconds')
+        self.settings = settings or ControllerSettings()
+        self.period_s = float(period_s)
+        self.state = ControllerState(sigma=1.0 if self.settings.mode == 'flapping' else -1.0)
+        self.last_command: CpgCommand | None = None
+
+    @property
+    def mode(self) -> str:
+        """'gliding', 'flapping', 'turning' or a transition, for the flight_mode topic."""
+        s = self.settings
+        if s.mode == 'gliding':
+            return 'gliding' if self.state.sigma <= -1.0 else 'transition_to_gliding'
+        if self.state.sigma < 1.0:
+            return 'transition_to_flapping'
+        return 'turning' if s.asym_delta != 0.0 or not s.yaw_damping else 'flapping'
+
+    def set_settings(self, settings: ControllerSettings) -> None:
+        """Replace the settings; integrators and ramps keep their state (no jump)."""
+        self.settings = settings
+
+    def update(self, vs: VehicleState) -> CpgCommand:
+        """One control step at time vs.t. A non-finite state keeps the last command."""
+        if not vs.is_finite():
+            if self.last_command is None:
+                raise ValueError('the first vehicle state is not finite: cannot start')
+            return self.last_command
+        s, st = self.settings, self.state
+        dt = self.period_s if st.last_t is None else max(vs.t - st.last_t, 0.0)
+        st.last_t = vs.t
+        target_sigma = 1.0 if s.mode == 'flapping' else -1.0
+        step = 2.0 * dt / s.transition_s
+        st.sigma = float(np.clip(target_sigma, st.sigma - step, st.sigma + step))
+
+        phi, theta, _ = vs.euler_rad
+        p, q, r = vs.rates_frd_rad_s
+
+        # Frequency: feedback on climb rate unless held (omega_dot = 0 in the turn).
+        if s.hold_frequency:
+            if st.held_frequency_hz is None:
+                st.held_frequency_hz = st.frequency_hz or s.frequency_hz
+            frequency = st.held_frequency_hz
+        else:
+            st.held_frequency_hz = None
+            frequency = s.frequency_hz + s.k_f_climb * (s.climb_rate_ref - vs.climb_rate_m_s)
+            frequency = float(np.clip(frequency, s.frequency_min_hz, s.frequency_max_hz))
+        st.frequency_hz = frequency
+
+        # Eq. 19 (+ pitch-rate term): lead-lag/pitch phase difference.
+        delta32 = s.delta0 + float(np.clip(-s.k_theta * (theta - s.theta_ref) - s.k_q * q,
+                                           -s.delta32_limit, s.delta32_limit))
+        # Eq. 20: pitch-phase symmetry breaking, plus optional roll feedback.
+        asym = s.asym_delta - s.k_asym_phi * (phi - s.roll_ref) - s.k_asym_p * p
+        delta21 = s.delta_nominal - asym
+        delta65 = s.delta_nominal + asym
+        # Lead-lag amplitude breaking: yaw damping (+ roll terms beyond the paper).
+        d_ll = 0.0
+        if s.yaw_damping:
+            d_ll = s.k_r * r + s.k_phi * (phi - s.roll_ref) + s.k_p * p
+        d_ll = float(np.clip(d_ll, -s.lead_lag_diff_limit, s.lead_lag_diff_limit))
+
+        biases = {'flap': s.bias_flap, 'pitch': s.bias_pitch, 'lead_lag': s.bias_lead_lag}
+        if s.mode == 'gliding':
+            gamma = theta - vs.angle_of_attack_rad
+            lim = s.glide_bias_limit
+            biases['lead_lag'] += st.lead_lag_pid.update(
+                s.glide_theta_ref - theta, q, dt, s.glide_kp_lead_lag, s.glide_ki_lead_lag,
+                s.glide_kd_lead_lag, lim)
+            biases['flap'] += st.flap_pid.update(
+                s.glide_gamma_ref - gamma, 0.0, dt, s.glide_kp_flap, s.glide_ki_flap,
+                s.glide_kd_flap, lim)
+            if s.glide_ki_pitch > 0.0:
+                alpha_w = vs.angle_of_attack_rad + biases['pitch'] + st.pitch_integral
+                st.pitch_integral = float(np.clip(
+                    st.pitch_integral + s.glide_ki_pitch * (s.glide_alpha_w_ref - alpha_w) * dt,
+                    -lim, lim))
+            biases['pitch'] += st.pitch_integral
+
+        amplitudes = {
+            'right_flap': s.amp_flap, 'left_flap': s.amp_flap,
+            'right_pitch': s.amp_pitch, 'left_pitch': s.amp_pitch,
+            'right_lead_lag': s.amp_lead_lag + d_ll, 'left_lead_lag': s.amp_lead_lag - d_ll,
+        }
+        bias_by_joint = {f'{side}_{kind}': value for side in ('right', 'left')
+                         for kind, value in biases.items()}
+        offsets = {
+            ('right_pitch', 'right_flap'): wrap_angle(delta21),
+            ('right_lead_lag', 'right_flap'): wrap_angle(delta21 + delta32),
+            ('left_pitch', 'left_flap'): wrap_angle(delta65),
+            ('left_lead_lag', 'left_flap'): wrap_angle(delta65 + delta32),
+            ('left_flap', 'right_flap'): 0.0,
+        }
+        command = CpgCommand(
+            frequency_hz=frequency, sigma=st.sigma,
+            split_cycle_delta_rad_s=s.split_cycle_delta_rad_s,
+            coupling_gain=s.coupling_gain, convergence_rate=s.convergence_rate,
+            amplitudes_rad=amplitudes, biases_rad=bias_by_joint, phase_offsets_rad=offsets)
+        self.last_command = command
+        return command

@@ -1,0 +1,130 @@
+"""Scenarios: a YAML timeline of flight-mode changes and setpoints for the controller.
+
+A scenario file::
+
+    name: paper_flight
+    duration_s: 30.0
+    initial_state: {speed_m_s: 5.0, altitude_m: 20.0, pitch_deg: 0.0}
+    settings: {frequency_hz: 9.0, k_theta: 2.0, ...}     # applied at t = 0
+    timeline:
+      - {t: 2.0, label: take off, set: {mode: flapping}}
+      - {t: 10.0, label: turn entry, set: {asym_delta_deg: 3.0, hold_frequency: true}}
+
+Each event sets controller settings (names as in `ControllerSettings`, angles as
+`<name>_deg`) at time `t`. With `ramp_s`, numeric settings move linearly from
+their values at `t` to the new ones over `ramp_s` seconds; booleans and the mode
+switch at `t`. The file is validated when loaded: an unknown setting, an event out
+of order or outside the duration is refused with the event named.
+"""
+from __future__ import annotations
+
+import math
+import pathlib
+from dataclasses import dataclass
+from typing import Mapping
+
+import yaml
+
+from .controller import ControllerSettings, to_internal
+
+
+@dataclass(frozen=True)
+class Event:
+    t: float
+    changes: Mapping          # internal field names -> values (rad)
+    ramp_s: float = 0.0
+    label: str = ''
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    duration_s: float
+    initial_state: Mapping
+    changes: Mapping          # the scenario's own settings at t = 0 (internal names)
+    events: tuple
+
+    @property
+    def settings(self) -> ControllerSettings:
+        """The settings at t = 0 over the defaults."""
+        return self.settings_at(0.0)
+
+    def settings_at(self, t: float, base: ControllerSettings | None = None
+                    ) -> ControllerSettings:
+        """The controller settings in force at time t (ramps interpolated), over `base`."""
+        current = (base or ControllerSettings()).replace(**self.changes)
+        for event in self.events:
+            if t < event.t:
+                break
+            if event.ramp_s > 0.0 and t < event.t + event.ramp_s:
+                w = (t - event.t) / event.ramp_s
+                changes = {}
+                for key, value in event.changes.items():
+                    old = getattr(current, key)
+                    if isinstance(value, float) and not isinstance(old, bool):
+                        changes[key] = old + w * (value - old)
+                    else:
+                        changes[key] = value
+                return current.replace(**changes)
+            current = current.replace(**event.changes)
+        return current
+
+    def label_at(self, t: float) -> str:
+        label = ''
+        for event in self.events:
+            if t >= event.t and event.label:
+                label = event.label
+        return label
+
+
+def scenario_from_mapping(data: Mapping, source: str = '<mapping>') -> Scenario:
+    """Build and validate a scenario; errors name the source and the event."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f'{source}: a scenario is a mapping with name, duration_s, timeline')
+    known = {'name', 'duration_s', 'initial_state', 'settings', 'timeline', 'description'}
+    unknown = set(data) - known
+    if unknown:
+        raise ValueError(f'{source}: unknown keys {sorted(unknown)}; accepted: {sorted(known)}')
+    duration = float(data.get('duration_s', 30.0))
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f'{source}: duration_s = {duration} must be a positive number')
+    try:
+        initial = to_internal(data.get('settings') or {})
+        settings = ControllerSettings().replace(**initial)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f'{source}: settings: {error}') from None
+    events = []
+    last_t = 0.0
+    current = settings
+    for n, raw in enumerate(data.get('timeline') or []):
+        where = f'{source}: timeline[{n}]'
+        if not isinstance(raw, Mapping) or 't' not in raw or 'set' not in raw:
+            raise ValueError(f'{where}: each event needs t and set')
+        t = float(raw['t'])
+        ramp = float(raw.get('ramp_s', 0.0))
+        if not (0.0 <= t <= duration) or t < last_t:
+            raise ValueError(f'{where}: t = {t} must lie in [{last_t}, {duration}] (in order)')
+        if ramp < 0.0 or not math.isfinite(ramp):
+            raise ValueError(f'{where}: ramp_s = {ramp} must be >= 0')
+        try:
+            changes = to_internal(raw['set'])
+            current = current.replace(**changes)  # validates the combination
+        except (ValueError, TypeError) as error:
+            raise ValueError(f'{where} ({raw.get("label", "")}): {error}') from None
+        events.append(Event(t=t, changes=changes, ramp_s=ramp, label=str(raw.get('label', ''))))
+        last_t = t
+    return Scenario(name=str(data.get('name', pathlib.Path(source).stem)), duration_s=duration,
+                    initial_state=dict(data.get('initial_state') or {}), changes=initial,
+                    events=tuple(events))
+
+
+def load_scenario(path) -> Scenario:
+    """Load a scenario YAML file; a missing or invalid file raises ValueError with the path."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise ValueError(f'scenario file {path} does not exist; scenarios are in config/scenarios/')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f'{path}: not valid YAML: {error}') from None
+    return scenario_from_mapping(data, str(path))

@@ -1,0 +1,161 @@
+"""The controller's laws (Eq. 18-20, yaw damping, glide PID, transitions) and scenarios."""
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cpg_controller.controller import (ControllerSettings, FlightController, VehicleState,
+                                       to_internal, to_people)
+from cpg_controller.ros_frames import odometry_arrays_to_state, quat_enu_flu_to_ned_frd
+from cpg_controller.scenario import scenario_from_mapping
+
+D = math.radians
+
+
+def state(t=0.0, theta=0.0, q=0.0, phi=0.0, p=0.0, r=0.0, u=5.0, w=0.0):
+    return VehicleState(t=t, position_ned_m=np.zeros(3), velocity_frd_m_s=np.array([u, 0.0, w]),
+                        euler_rad=np.array([phi, theta, 0.0]),
+                        rates_frd_rad_s=np.array([p, q, r]))
+
+
+def offsets(cmd):
+    o = cmd.phase_offsets_rad
+    return (o[('right_pitch', 'right_flap')], o[('right_lead_lag', 'right_flap')],
+            o[('left_pitch', 'left_flap')], o[('left_lead_lag', 'left_flap')])
+
+
+def wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_eq19_phase_difference_law_and_eq18_symmetry():
+    s = ControllerSettings(k_theta=2.0, k_q=0.05, delta0=D(-150.0))
+    c = FlightController(s)
+    cmd = c.update(state(theta=D(5.0), q=0.3))
+    d21, d31, d65, d75 = offsets(cmd)
+    expected = D(-150.0) - 2.0 * D(5.0) - 0.05 * 0.3
+    assert wrap(d31 - d21) == pytest.approx(wrap(expected), abs=1e-12)   # Eq. 19
+    assert wrap(d75 - d65) == pytest.approx(wrap(d31 - d21), abs=1e-12)  # Eq. 18
+
+
+def test_eq20_pitch_phase_symmetry_breaking():
+    c = FlightController(ControllerSettings(asym_delta=D(3.0)))
+    d21, _, d65, _ = offsets(c.update(state()))
+    assert d65 == pytest.approx(D(93.0)) and d21 == pytest.approx(D(87.0))
+
+
+def test_yaw_damping_breaks_lead_lag_amplitude_in_proportion_to_yaw_rate():
+    s = ControllerSettings(k_r=0.02)
+    for r in (-1.0, 0.5, 2.0):
+        a = FlightController(s).update(state(r=r)).amplitudes_rad
+        assert a['right_lead_lag'] - a['left_lead_lag'] == pytest.approx(2 * 0.02 * r)
+    a = FlightController(s.replace(yaw_damping=False)).update(state(r=2.0)).amplitudes_rad
+    assert a['right_lead_lag'] == a['left_lead_lag'] == pytest.approx(s.amp_lead_lag)
+
+
+def test_lead_lag_difference_saturates_below_amplitude():
+    s = ControllerSettings(k_r=10.0, lead_lag_diff_limit=D(5.0))
+    a = FlightController(s).update(state(r=100.0)).amplitudes_rad
+    assert a['right_lead_lag'] == pytest.approx(D(20.0))
+    assert a['left_lead_lag'] == pytest.approx(D(10.0))
+
+
+def test_sigma_ramps_linearly_between_modes():
+    s = ControllerSettings(mode='gliding', transition_s=0.5)
+    c = FlightController(s, period_s=0.01)
+    assert c.update(state(t=0.0)).sigma == -1.0
+    c.set_settings(s.replace(mode='flapping'))
+    sigmas = [c.update(state(t=0.01 * (k + 1))).sigma for k in range(60)]
+    assert np.allclose(np.diff(sigmas[:49]), 0.04)       # 2 / 0.5 s * 0.01 s
+    assert sigmas[49] == pytest.approx(1.0) and sigmas[-1] == 1.0
+    assert c.mode == 'flapping'
+
+
+def test_hold_frequency_freezes_the_climb_feedback():
+    s = ControllerSettings(k_f_climb=1.0, frequency_hz=9.0)
+    c = FlightController(s)
+    f1 = c.update(state(t=0.0, u=5.0, theta=D(-10.0))).frequency_hz   # descending -> faster
+    assert f1 > 9.0
+    c.set_settings(s.replace(hold_frequency=True))
+    f2 = c.update(state(t=0.01, theta=D(20.0))).frequency_hz
+    assert f2 == f1
+
+
+def test_non_finite_state_keeps_last_command():
+    c = FlightController(ControllerSettings(k_theta=1.0))
+    first = c.update(state(theta=0.1))
+    bad = state(theta=float('nan'))
+    assert c.update(bad) is first
+    with pytest.raises(ValueError, match='not finite'):
+        FlightController().update(bad)
+
+
+def test_glide_pitch_pid_moves_lead_lag_bias_against_the_error():
+    s = ControllerSettings(mode='gliding', glide_kp_lead_lag=0.5, glide_theta_ref=0.0)
+    a = FlightController(s).update(state(theta=D(10.0))).biases_rad
+    assert a['right_lead_lag'] == pytest.approx(s.bias_lead_lag - 0.5 * D(10.0))
+    assert a['left_lead_lag'] == a['right_lead_lag']
+
+
+@pytest.mark.parametrize('change, match', [
+    ({'frequency_hz': -1.0}, 'frequency_hz'),
+    ({'mode': 'hover'}, 'mode'),
+    ({'amp_lead_lag_deg': 5.0, 'lead_lag_diff_limit_deg': 6.0}, 'lead_lag_diff_limit'),
+    ({'k_theta': float('inf')}, 'finite'),
+    ({'no_such_gain': 1.0}, 'unknown controller setting'),
+])
+def test_invalid_settings_are_refused_with_a_reason(change, match):
+    with pytest.raises(ValueError, match=match):
+        ControllerSettings.from_mapping(change)
+
+
+def test_people_names_round_trip():
+    s = ControllerSettings(delta0=D(-120.0), k_theta=3.0)
+    assert ControllerSettings.from_mapping(to_people(s)) == s
+    assert to_internal({'delta0_deg': 90.0})['delta0'] == pytest.approx(math.pi / 2)
+
+
+def test_scenario_timeline_steps_and_ramps():
+    sc = scenario_from_mapping({
+        'name': 't', 'duration_s': 10.0, 'settings': {'frequency_hz': 8.0},
+        'timeline': [{'t': 2.0, 'set': {'frequency_hz': 10.0}, 'ramp_s': 2.0},
+                     {'t': 5.0, 'set': {'asym_delta_deg': 3.0, 'yaw_damping': False},
+                      'label': 'turn'}]})
+    assert sc.settings_at(1.0).frequency_hz == 8.0
+    assert sc.settings_at(3.0).frequency_hz == pytest.approx(9.0)
+    assert sc.settings_at(4.5).frequency_hz == 10.0
+    assert sc.settings_at(6.0).asym_delta == pytest.approx(D(3.0))
+    assert sc.settings_at(6.0).yaw_damping is False
+    assert sc.label_at(6.0) == 'turn'
+
+
+@pytest.mark.parametrize('bad, match', [
+    ({'timeline': [{'t': 5.0, 'set': {'k_theta': 1}}, {'t': 2.0, 'set': {}}]}, r'timeline\[1\]'),
+    ({'timeline': [{'t': 1.0, 'set': {'bogus': 1}}]}, 'bogus'),
+    ({'timeline': [{'t': 99.0, 'set': {}}]}, r'timeline\[0\]'),
+    ({'durration_s': 3}, 'unknown keys'),
+])
+def test_invalid_scenarios_name_the_event(bad, match):
+    with pytest.raises(ValueError, match=match):
+        scenario_from_mapping(dict({'duration_s': 10.0}, **bad) if 'durration_s' not in bad
+                              else bad, 'x.yaml')
+
+
+def test_ros_frames_pitch_up_and_heading():
+    # Nose 10 deg up, heading north: in ENU/FLU a rotation about +y_enu... build it in NED.
+    q_ned = Rotation.from_euler('ZYX', [0.0, D(10.0), 0.0]).as_quat()
+    # Convert NED/FRD -> ENU/FLU by the inverse maps and back through the controller's.
+    r_ned_enu = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])
+    r_flu_frd = np.diag([1.0, -1, -1])
+    r_enu_flu = r_ned_enu.T @ Rotation.from_quat(q_ned).as_matrix() @ r_flu_frd.T
+    q_enu = Rotation.from_matrix(r_enu_flu).as_quat()
+    assert np.allclose(Rotation.from_quat(quat_enu_flu_to_ned_frd(q_enu)).as_matrix(),
+                       Rotation.from_quat(q_ned).as_matrix())
+    # Heading north in NED is yaw 0; in ENU the FLU x axis points along +y_enu.
+    assert np.allclose(r_enu_flu @ [1, 0, 0], [0.0, math.cos(D(10)), math.sin(D(10))])
+    s = odometry_arrays_to_state(1.0, (1.0, 2.0, 3.0), q_enu, (5.0, 0.5, 0.2), (0.1, 0.2, 0.3))
+    assert np.allclose(s.euler_rad, [0.0, D(10.0), 0.0], atol=1e-12)
+    assert np.allclose(s.position_ned_m, [2.0, 1.0, -3.0])
+    assert np.allclose(s.velocity_frd_m_s, [5.0, -0.5, -0.2])
+    assert np.allclose(s.rates_frd_rad_s, [0.1, -0.2, -0.3])
