@@ -1,0 +1,1 @@
+"""Stability of the periodic flight: periodic orbits, Floquet multipliers, regions of attraction."""
