@@ -1,0 +1,604 @@
+"""The coupled Hopf-oscillator network of Dorothy and Chung, Eq. (2), with its parameters.
+
+    x_i' = f(x_i; rho_i, sigma) - k sum_{j in N_i} (x_i - (rho_i / rho_j) R(Delta_ij) x_j)
+
+x_i = (u_i - a_i, v_i) [rad] (Eq. 1, `hopf.py`), R the 2-D rotation, N_i the joints i
+hears (`graph.py`). On the synchronized limit cycle |x_i| = rho_i sqrt(sigma) and
+theta_i - theta_j = Delta_ij.
+
+Time and ordering (docs/architecture.md): `outputs()` at time t uses the parameters
+applied at t (the last `set_parameters` before it); `step(h)` integrates [t, t + h]
+with those parameters, by classical fixed-step RK4. With split-cycle frequency
+switching (Eq. 3, delta > 0) each step locates the switching times (v_i = 0) inside
+it by Newton's method and integrates the smooth pieces separately, so that the
+discontinuous right-hand side costs no accuracy.
+
+Continuity of the commands when parameters change (`set_parameters`): the state x is
+kept, except that a bias change a -> a' of a joint with the identity pattern shifts
+x1 by a - a' so that u = x1 + a' is continuous (the oscillator then returns to the
+new centre at the convergence rate). For a joint with another pattern, the jump
+a - a' goes into an output offset b_i that decays as b' = -lambda b (included in the
+velocity). Changes of rho, omega, sigma, k, lambda, delta and the offsets leave x (so
+the commands) continuous; they change only the right-hand side.
+
+Numpy only (no rclpy).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from .graph import CpgGraph, check_offsets, configuration_a, graph_from_mapping, \
+    graph_to_mapping
+from .hopf import split_cycle_sigma, validate_split_cycle
+from .pattern import IdentityPattern, Pattern, apply_pattern, pattern_from_mapping
+
+DEFAULT_FREQUENCY_HZ = 9.0
+# Table 1 of the paper, by joint kind (the fold joint's 30 deg is this project's choice).
+TABLE1_AMPLITUDE_DEG = {'flap': 50.0, 'pitch': 30.0, 'lead_lag': 15.0, 'wing_fold': 30.0}
+TABLE1_BIAS_DEG = {'flap': 0.0, 'pitch': 0.0, 'lead_lag': -5.0, 'wing_fold': 0.0}
+TABLE1_COUPLING_GAIN = 50.0
+TABLE1_CONVERGENCE_RATE = 10.0
+
+
+def joint_kind(joint: str) -> str:
+    """'flap', 'pitch', 'lead_lag' or 'wing_fold' for `right_flap` etc., else the name."""
+    for side in ('right_', 'left_'):
+        if joint.startswith(side):
+            return joint[len(side):]
+    return joint
+
+
+def _finite(name, value, accepted):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} = {value!r}: not a number; accepted: {accepted}') from None
+    if not math.isfinite(value):
+        raise ValueError(f'{name} = {value!r}: must be finite (no NaN or inf); accepted: '
+                         f'{accepted}')
+    return value
+
+
+@dataclass(frozen=True)
+class CpgParameters:
+    """Parameters of the network (mirrors cpg_interfaces/CpgParameters). SI units, rad.
+
+    frequency_hz: omega / (2 pi) > 0. sigma: bifurcation parameter (+1 flapping, -1
+    gliding). split_cycle_delta_rad_s: delta of Eq. (3), 0 <= delta < omega / 2.
+    coupling_gain: k >= 0. convergence_rate: lambda > 0. amplitudes_rad: rho_i > 0 by
+    joint. biases_rad: a_i by joint. phase_offsets_rad: Delta_ij keyed by (i, j), i
+    leads j; a key may name either orientation of a bidirectional pair.
+
+    Validated when built (ValueError says which value, why, what is accepted); the match
+    with a graph (every joint given, every offset an edge, cycles consistent) is checked
+    by `validate_for(graph)`, which `CpgNetwork` calls.
+    """
+
+    frequency_hz: float = DEFAULT_FREQUENCY_HZ
+    sigma: float = 1.0
+    split_cycle_delta_rad_s: float = 0.0
+    coupling_gain: float = TABLE1_COUPLING_GAIN
+    convergence_rate: float = TABLE1_CONVERGENCE_RATE
+    amplitudes_rad: Mapping[str, float] = field(default_factory=dict)
+    biases_rad: Mapping[str, float] = field(default_factory=dict)
+    phase_offsets_rad: Mapping[tuple, float] = field(default_factory=dict)
+
+    def __post_init__(self):
+        s = object.__setattr__
+        s(self, 'frequency_hz', _finite('frequency_hz', self.frequency_hz, 'a value > 0 Hz'))
+        if self.frequency_hz <= 0.0:
+            raise ValueError(f'frequency_hz = {self.frequency_hz!r}: omega must be > 0; '
+                             'accepted: a frequency > 0 Hz')
+        s(self, 'sigma', _finite('sigma', self.sigma, '+1 flapping, -1 gliding'))
+        s(self, 'coupling_gain', _finite('coupling_gain', self.coupling_gain, 'k >= 0'))
+        if self.coupling_gain < 0.0:
+            raise ValueError(f'coupling_gain k = {self.coupling_gain!r}: must be >= 0')
+        s(self, 'convergence_rate',
+          _finite('convergence_rate', self.convergence_rate, 'lambda > 0'))
+        if self.convergence_rate <= 0.0:
+            raise ValueError(f'convergence_rate lambda = {self.convergence_rate!r}: must be > 0 '
+                             '(Eq. 1 needs lambda > 0)')
+        s(self, 'split_cycle_delta_rad_s',
+          _finite('split_cycle_delta_rad_s', self.split_cycle_delta_rad_s,
+                  '0 <= delta < omega / 2'))
+        validate_split_cycle(self.omega_rad_s, self.split_cycle_delta_rad_s)
+        amps = {}
+        for j, v in dict(self.amplitudes_rad).items():
+            v = _finite(f'amplitude of {j}', v, 'rho > 0 rad')
+            if v <= 0.0:
+                raise ValueError(f'amplitude of {j} = {v!r} rad: rho must be > 0')
+            amps[str(j)] = v
+        biases = {str(j): _finite(f'bias of {j}', v, 'a finite angle in rad')
+                  for j, v in dict(self.biases_rad).items()}
+        offs = {}
+        for key, v in dict(self.phase_offsets_rad).items():
+            if not (isinstance(key, tuple) and len(key) == 2):
+                raise ValueError(f'phase offset key {key!r}: must be a pair (leader i, '
+                                 'follower j)')
+            offs[(str(key[0]), str(key[1]))] = _finite(
+                f'phase offset Delta({key[0]}, {key[1]})', v, 'a finite angle in rad')
+        s(self, 'amplitudes_rad', MappingProxyType(amps))
+        s(self, 'biases_rad', MappingProxyType(biases))
+        s(self, 'phase_offsets_rad', MappingProxyType(offs))
+
+    @property
+    def omega_rad_s(self) -> float:
+        return 2.0 * math.pi * self.frequency_hz
+
+    @classmethod
+    def defaults(cls, graph: CpgGraph, **overrides) -> 'CpgParameters':
+        """Table 1 values for the joints of `graph`, its default offsets, 9 Hz."""
+        amps = {j: math.radians(TABLE1_AMPLITUDE_DEG.get(joint_kind(j), 30.0))
+                for j in graph.joints}
+        biases = {j: math.radians(TABLE1_BIAS_DEG.get(joint_kind(j), 0.0))
+                  for j in graph.joints}
+        p = cls(amplitudes_rad=amps, biases_rad=biases,
+                phase_offsets_rad=graph.default_offsets())
+        return p.updated(**overrides) if overrides else p
+
+    def updated(self, **changes) -> 'CpgParameters':
+        """A copy with `changes`; the mappings are merged key by key (partial updates)."""
+        kw = {f: getattr(self, f) for f in ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s',
+                                            'coupling_gain', 'convergence_rate')}
+        maps = {'amplitudes_rad': dict(self.amplitudes_rad),
+                'biases_rad': dict(self.biases_rad),
+                'phase_offsets_rad': dict(self.phase_offsets_rad)}
+        for name, value in changes.items():
+            if name in maps:
+                if name == 'phase_offsets_rad':
+                    for (i, j), v in dict(value).items():
+                        # A key in the other orientation replaces the stored one.
+                        maps[name].pop((j, i), None)
+                        maps[name][(i, j)] = v
+                else:
+                    maps[name].update(dict(value))
+            elif name in kw:
+                kw[name] = value
+            else:
+                raise ValueError(f'unknown CPG parameter {name!r}; accepted: '
+                                 f'{sorted(list(kw) + list(maps))}')
+        return CpgParameters(**kw, **maps)
+
+    def validate_for(self, graph: CpgGraph) -> np.ndarray:
+        """Check against `graph`; returns the per-edge offsets (len(graph.edges),) [rad]."""
+        known = set(graph.joints)
+        for name, m in (('amplitude', self.amplitudes_rad), ('bias', self.biases_rad)):
+            unknown = sorted(set(m) - known)
+            if unknown:
+                raise ValueError(f'{name} given for unknown joints {unknown}; the graph '
+                                 f'{graph.name!r} has {list(graph.joints)}')
+            missing = [j for j in graph.joints if j not in m]
+            if missing:
+                raise ValueError(f'{name} missing for joints {missing}; give one per joint of '
+                                 f'{list(graph.joints)}')
+        offs = graph.edge_offsets(self.phase_offsets_rad)
+        check_offsets(graph, offs)
+        return offs
+
+
+# -- flat (ROS-style) parameter names -------------------------------------------------
+SCALAR_NAMES = ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
+                'convergence_rate')
+
+
+def flat_names(graph: CpgGraph) -> list[str]:
+    """The flat names of every CPG parameter for `graph` (as the node declares them)."""
+    names = list(SCALAR_NAMES)
+    names += [f'amplitude_deg.{j}' for j in graph.joints]
+    names += [f'bias_deg.{j}' for j in graph.joints]
+    names += [f'phase_offset_deg.{i}.{j}' for i, j in graph.offset_keys]
+    return names
+
+
+def to_flat(p: CpgParameters, graph: CpgGraph) -> dict[str, float]:
+    """Flat mapping (degrees in `_deg` names) of `p` for `graph`."""
+    out = {n: float(getattr(p, n)) for n in SCALAR_NAMES}
+    for j in graph.joints:
+        out[f'amplitude_deg.{j}'] = math.degrees(p.amplitudes_rad[j])
+        out[f'bias_deg.{j}'] = math.degrees(p.biases_rad[j])
+    offs = graph.edge_offsets(p.phase_offsets_rad)
+    for i, j in graph.offset_keys:
+        out[f'phase_offset_deg.{i}.{j}'] = math.degrees(offs[graph.edge_index(i, j)])
+    return out
+
+
+def from_flat(values: Mapping[str, float], graph: CpgGraph, base: CpgParameters) -> CpgParameters:
+    """`base` updated by flat-named values (see `flat_names`); ValueError on unknown names."""
+    changes: dict = {}
+    amps, biases, offs = {}, {}, {}
+    for name, v in values.items():
+        if name in SCALAR_NAMES:
+            changes[name] = v
+        elif name.startswith('amplitude_deg.'):
+            amps[name.split('.', 1)[1]] = math.radians(_finite(name, v, 'degrees'))
+        elif name.startswith('bias_deg.'):
+            biases[name.split('.', 1)[1]] = math.radians(_finite(name, v, 'degrees'))
+        elif name.startswith('phase_offset_deg.'):
+            parts = name.split('.')
+            if len(parts) != 3:
+                raise ValueError(f'{name}: expected phase_offset_deg.<leader>.<follower>')
+            offs[(parts[1], parts[2])] = math.radians(_finite(name, v, 'degrees'))
+        else:
+            raise ValueError(f'unknown CPG parameter name {name!r}')
+    if amps:
+        changes['amplitudes_rad'] = amps
+    if biases:
+        changes['biases_rad'] = biases
+    if offs:
+        changes['phase_offsets_rad'] = offs
+    p = base.updated(**changes)
+    p.validate_for(graph)
+    return p
+
+
+# -- the network ------------------------------------------------------------------------
+class CpgNetwork:
+    """Eq. (2) on a graph, integrated by fixed-step RK4.
+
+    graph: a `CpgGraph`. params: `CpgParameters` (default: `CpgParameters.defaults`).
+    patterns: pattern per joint name (default identity). state: initial x (N, 2) [rad];
+    else rng (numpy Generator): random x_i with components uniform in
+    [-1.5 rho_i, 1.5 rho_i]; else the synchronized limit cycle at phase 0 of joint 0.
+    t: initial time [s].
+
+    split_cycle_switching: what switches Omega in Eq. (3). 'own': every oscillator on the
+    sign of its own v_i, literally as Eq. (3) reads for one oscillator. In a coupled
+    network the oscillators then run at different Omega at the same instant, the coupling
+    fights it and the network period is not 2 pi / omega (for configuration A at 9 Hz and
+    delta = 0.2 omega: 2.5 % short). 'common' (default): all oscillators switch together
+    on the sign of s = sum_i [R(-phi_i) x_i / rho_i]_2, the second component of the
+    network's reference state in the synchronized frame (phi_i: the phase potentials of
+    the offsets, phi = 0 at joints[0], the right flap); on the synchronized cycle s is
+    v_0 / rho_0. A common Omega(t) commutes with the rotations of Eq. (2), so the network
+    stays exactly synchronized, the period is 2 pi / omega and the half-cycles of the
+    flap joints are those of Eq. (3); the other joints keep their offsets to the flap in
+    the flap's warped phase.
+    """
+
+    def __init__(self, graph: CpgGraph, params: CpgParameters | None = None,
+                 patterns: Mapping[str, Pattern] | None = None, state=None,
+                 rng: np.random.Generator | None = None, t: float = 0.0,
+                 split_cycle_switching: str = 'common'):
+        if split_cycle_switching not in ('common', 'own'):
+            raise ValueError(f'split_cycle_switching = {split_cycle_switching!r}; accepted: '
+                             "'common', 'own'")
+        self.split_cycle_switching = split_cycle_switching
+        self.graph = graph
+        n = len(graph.joints)
+        self._n = n
+        self._hear = np.array([graph.index(e.i) for e in graph.edges], dtype=int)
+        self._heard = np.array([graph.index(e.j) for e in graph.edges], dtype=int)
+        patterns = dict(patterns or {})
+        unknown = sorted(set(patterns) - set(graph.joints))
+        if unknown:
+            raise ValueError(f'patterns given for unknown joints {unknown}; the graph has '
+                             f'{list(graph.joints)}')
+        self.patterns = tuple(patterns.get(j, IdentityPattern()) for j in graph.joints)
+        self._pattern_joints = [k for k, pt in enumerate(self.patterns) if not pt.identity]
+        if params is None:
+            params = CpgParameters.defaults(graph)
+        offs = params.validate_for(graph)
+        self._params = params
+        self._load(params, offs)
+        if state is not None:
+            x = np.array(state, dtype=float)
+            if x.shape != (n, 2) or not np.all(np.isfinite(x)):
+                raise ValueError(f'initial state must be a finite ({n}, 2) array, got shape '
+                                 f'{x.shape}')
+        elif rng is not None:
+            x = rng.uniform(-1.5, 1.5, size=(n, 2)) * self._rho[:, None]
+        else:
+            phi = graph.potentials(offs)
+            r = self._rho * math.sqrt(max(params.sigma, 0.0))
+            x = np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+        self._x = x.reshape(-1).copy()
+        self._upper = self._switch @ self._x >= 0.0
+        self._b = np.zeros(n)
+        self.t = float(t)
+        self._a_matrix = None
+
+    # -- parameters --------------------------------------------------------------------
+    @property
+    def parameters(self) -> CpgParameters:
+        return self._params
+
+    def _load(self, p: CpgParameters, offs: np.ndarray):
+        g = self.graph
+        n = self._n
+        self._rho = np.array([p.amplitudes_rad[j] for j in g.joints])
+        self._a = np.array([p.biases_rad[j] for j in g.joints])
+        self._offsets = offs
+        self._lam = p.convergence_rate
+        self._sigma = p.sigma
+        self._omega = p.omega_rad_s
+        self._delta = p.split_cycle_delta_rad_s
+        self._sigma_sc = split_cycle_sigma(self._omega, self._delta) if self._delta else 0.0
+        self._lam_inv_rho2 = self._lam / (self._rho * self._rho)
+        k = p.coupling_gain
+        # Linear part without the rotation: lambda sigma I - k m_i I + k sum ratio R.
+        a0 = np.zeros((2 * n, 2 * n))
+        m = np.bincount(self._hear, minlength=n).astype(float)
+        diag = self._lam * self._sigma - k * m
+        a0[np.arange(2 * n), np.arange(2 * n)] = np.repeat(diag, 2)
+        ratio = self._rho[self._hear] / self._rho[self._heard]
+        c, s = np.cos(offs), np.sin(offs)
+        self._ratio, self._cos, self._sin = ratio, c, s
+        for e in range(len(offs)):
+            i, j = self._hear[e], self._heard[e]
+            a0[2 * i:2 * i + 2, 2 * j:2 * j + 2] += k * ratio[e] * np.array([[c[e], -s[e]],
+                                                                            [s[e], c[e]]])
+        self._a0 = a0
+        self._rot_rows = np.arange(n) * 2
+        self._a_matrix = None
+        # Switching functions of Eq. (3): S (M, 2N), and which one sets each Omega_i.
+        if self.split_cycle_switching == 'own':
+            sw = np.zeros((n, 2 * n))
+            sw[np.arange(n), 2 * np.arange(n) + 1] = 1.0
+            self._owner = np.arange(n)
+        else:
+            phi = self.graph.potentials(offs)
+            sw = np.zeros((1, 2 * n))
+            sw[0, 0::2] = -np.sin(phi) / self._rho
+            sw[0, 1::2] = np.cos(phi) / self._rho
+            self._owner = np.zeros(n, dtype=int)
+        self._switch = sw
+
+    def set_parameters(self, p: CpgParameters) -> None:
+        """Apply `p` from the current time on; raises ValueError (nothing changed) if invalid.
+
+        Keeps the commands continuous (module docstring).
+        """
+        offs = p.validate_for(self.graph)
+        a_old = self._a
+        delta_old, switch_old = self._delta, self._switch
+        self._params = p
+        self._load(p, offs)
+        if self._delta and (delta_old == 0.0 or not np.array_equal(switch_old, self._switch)):
+            self._upper = self._switch @ self._x >= 0.0
+        jump = a_old - self._a
+        if np.any(jump != 0.0):
+            ident = np.array([pt.identity for pt in self.patterns])
+            self._x[0::2] += np.where(ident, jump, 0.0)
+            self._b += np.where(ident, 0.0, jump)
+
+    def _matrix(self, upper: np.ndarray) -> np.ndarray:
+        """The linear part of the right-hand side for the half-cycles `upper`."""
+        if self._delta == 0.0:
+            if self._a_matrix is None:
+                self._a_matrix = self._with_rotation(np.full(self._n, self._omega))
+            return self._a_matrix
+        up = upper[self._owner]
+        omega = np.where(up, self._omega - self._delta, self._omega + self._sigma_sc)
+        return self._with_rotation(omega)
+
+    def _with_rotation(self, omega: np.ndarray) -> np.ndarray:
+        a = self._a0.copy()
+        r = self._rot_rows
+        a[r, r + 1] -= omega
+        a[r + 1, r] += omega
+        return a
+
+    # -- dynamics ----------------------------------------------------------------------
+    def _rhs(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
+        q = xf * xf
+        s = np.repeat((q[0::2] + q[1::2]) * self._lam_inv_rho2, 2)
+        return a @ xf - s * xf
+
+    def rhs(self, state: np.ndarray | None = None) -> np.ndarray:
+        """x' (N, 2) [rad/s] of Eq. (2) at `state` (default: the current state)."""
+        xf = self._x if state is None else np.asarray(state, dtype=float).reshape(-1)
+        upper = self._upper if state is None else self._switch @ xf >= 0.0
+        return self._rhs(xf, self._matrix(upper)).reshape(self._n, 2)
+
+    def _rk4(self, x, h, a):
+        k1 = self._rhs(x, a)
+        k2 = self._rhs(x + (0.5 * h) * k1, a)
+        k3 = self._rhs(x + (0.5 * h) * k2, a)
+        k4 = self._rhs(x + h * k3, a)
+        return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+    def step(self, h: float) -> None:
+        """Integrate [t, t + h] with the current parameters (RK4, switching located)."""
+        if not (h > 0.0 and math.isfinite(h)):
+            raise ValueError(f'step h = {h!r}: must be finite and > 0')
+        if self._delta == 0.0:
+            self._x = self._rk4(self._x, h, self._matrix(self._upper))
+        else:
+            self._step_switched(h)
+        if self._pattern_joints:
+            self._b *= math.exp(-self._lam * h)
+        if not np.all(np.isfinite(self._x)):
+            raise FloatingPointError(
+                f'CPG state not finite after a step of {h} s at t = {self.t}: step too large for '
+                f'k = {self._params.coupling_gain}, lambda = {self._lam}?')
+        self.t += h
+
+    def _step_switched(self, h: float, max_events: int = 64) -> None:
+        """RK4 over [t, t + h] with the switching times of Eq. (3) located.
+
+        Each switching function s_m(x) = S[m] . x is linear in x (own: v_i; common: the
+        network's reference phase, see `split_cycle_switching`); a sign change of some s_m
+        within the step is located by a secant estimate refined by Newton's method on
+        s_m(tau) (RK4 from the start of the piece, derivative S[m] . x'), the piece up to
+        it is integrated with the old frequencies, and the rest with the new ones.
+        """
+        x, upper, remaining = self._x, self._upper.copy(), h
+        sw = self._switch
+        for _ in range(max_events):
+            a = self._matrix(upper)
+            xn = self._rk4(x, remaining, a)
+            s0, sn = sw @ x, sw @ xn
+            crossed = np.where(upper, sn < 0.0, sn > 0.0)
+            if not np.any(crossed):
+                x = xn
+                remaining = 0.0
+                break
+            with np.errstate(divide='ignore', invalid='ignore'):
+                tau_est = np.where(crossed, remaining * s0 / (s0 - sn), np.inf)
+            tau_est = np.clip(np.nan_to_num(tau_est, nan=0.0), 0.0, remaining)
+            m = int(np.argmin(tau_est))
+            tau = float(tau_est[m])
+            for _ in range(4):
+                xt = self._rk4(x, tau, a) if tau > 0.0 else x
+                sd = float(sw[m] @ self._rhs(xt, a))
+                if sd == 0.0:
+                    break
+                dtau = -float(sw[m] @ xt) / sd
+                tau = min(max(tau + dtau, 0.0), remaining)
+                if abs(dtau) < 1e-15:
+                    break
+            x = self._rk4(x, tau, a) if tau > 0.0 else x
+            upper[m] = not upper[m]
+            remaining -= tau
+            if remaining <= 0.0:
+                break
+        if remaining > 0.0:
+            x = self._rk4(x, remaining, self._matrix(upper))
+            upper = sw @ x >= 0.0
+        self._x, self._upper = x, upper
+
+    # -- outputs -----------------------------------------------------------------------
+    @property
+    def state(self) -> np.ndarray:
+        """x (N, 2) = (u - a, v) per joint [rad], a copy."""
+        return self._x.reshape(self._n, 2).copy()
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.graph.joints
+
+    def outputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (N,) [rad], velocities (N,) [rad/s]) at t, in `joint_names` order.
+
+        Velocities are exact time derivatives of the positions along the ODE.
+        """
+        xd = self._rhs(self._x, self._matrix(self._upper))
+        pos = self._a + self._x[0::2]
+        vel = xd[0::2].copy()
+        for k in self._pattern_joints:
+            dp, dv = apply_pattern(self.patterns[k], self._x[2 * k:2 * k + 2], xd[2 * k:2 * k + 2])
+            pos[k] = self._a[k] + self._b[k] + dp
+            vel[k] = dv - self._lam * self._b[k]
+        return pos, vel
+
+    def sync_errors(self) -> np.ndarray:
+        """Per edge of `graph.edges`: first element of x_i - (rho_i/rho_j) R(Delta_ij) x_j [rad].
+
+        The unit is that of x_i, i.e. an angle of joint i (Section III, Fig. 6b).
+        """
+        x1, x2 = self._x[0::2], self._x[1::2]
+        i, j = self._hear, self._heard
+        return x1[i] - self._ratio * (self._cos * x1[j] - self._sin * x2[j])
+
+    def sync_error_norms(self) -> np.ndarray:
+        """Per edge: |x_i - (rho_i/rho_j) R(Delta_ij) x_j| [rad], the non-oscillating size."""
+        x = self._x.reshape(self._n, 2)
+        xi, xj = x[self._hear], x[self._heard]
+        rx = np.stack([self._cos * xj[:, 0] - self._sin * xj[:, 1],
+                       self._sin * xj[:, 0] + self._cos * xj[:, 1]], axis=1)
+        return np.linalg.norm(xi - self._ratio[:, None] * rx, axis=1)
+
+    def copy(self) -> 'CpgNetwork':
+        """An independent copy (state, parameters, time)."""
+        other = CpgNetwork.__new__(CpgNetwork)
+        other.__dict__.update(self.__dict__)
+        other._x = self._x.copy()
+        other._upper = self._upper.copy()
+        other._b = self._b.copy()
+        return other
+
+
+# -- configuration files ---------------------------------------------------------------
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Graph and per-joint patterns, as a network YAML file gives them.
+
+    File format (all keys optional; default: configuration A, identity patterns):
+
+        graph: {builtin: configuration_a}     # or {name, joints, edges} (graph.py)
+        patterns:
+          right_flap: identity
+          left_flap: {type: split_cycle, first_half_fraction: 0.6}
+    """
+
+    graph: CpgGraph = field(default_factory=configuration_a)
+    patterns: Mapping[str, Pattern] = field(default_factory=dict)
+
+    def __post_init__(self):
+        unknown = sorted(set(self.patterns) - set(self.graph.joints))
+        if unknown:
+            raise ValueError(f'patterns for unknown joints {unknown}; the graph has '
+                             f'{list(self.graph.joints)}')
+        object.__setattr__(self, 'patterns', MappingProxyType(dict(self.patterns)))
+
+    @classmethod
+    def from_mapping(cls, data: Mapping | None) -> 'NetworkConfig':
+        data = dict(data or {})
+        bad = set(data) - {'graph', 'patterns'}
+        if bad:
+            raise ValueError(f'network config: unknown keys {sorted(bad)}; accepted: graph, '
+                             'patterns')
+        graph = graph_from_mapping(data['graph']) if 'graph' in data else configuration_a()
+        pats = {str(j): pattern_from_mapping(v) for j, v in (data.get('patterns') or {}).items()}
+        return cls(graph, pats)
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> 'NetworkConfig':
+        import yaml
+        with open(path, encoding='utf-8') as f:
+            try:
+                data = yaml.safe_load(f)
+            except yaml.YAMLError as exc:
+                raise ValueError(f'{path}: not valid YAML: {exc}') from None
+        return cls.from_mapping(data)
+
+    def to_mapping(self) -> dict:
+        return {'graph': graph_to_mapping(self.graph),
+                'patterns': {j: p.to_mapping() for j, p in self.patterns.items()}}
+
+    def make_network(self, params: CpgParameters | None = None, state=None,
+                     rng: np.random.Generator | None = None, t: float = 0.0) -> CpgNetwork:
+        return CpgNetwork(self.graph, params, self.patterns, state=state, rng=rng, t=t)
+
+
+def parameters_from_ros_yaml(path: str | os.PathLike, graph: CpgGraph,
+                             node_name: str = 'cpg_network') -> CpgParameters:
+    """CPG parameters from a node parameter file (`cpg_network: ros__parameters: ...`).
+
+    Reads the flat names of `flat_names` (nested YAML mappings are joined with dots);
+    other node parameters (step size, pacing, ...) are ignored. Missing values keep
+    `CpgParameters.defaults(graph)`.
+    """
+    import yaml
+    with open(path, encoding='utf-8') as f:
+        data = yaml.safe_load(f) or {}
+    section = data.get(node_name, data.get('/**', {})) or {}
+    flat: dict = {}
+
+    def walk(prefix, value):
+        if isinstance(value, Mapping):
+            for k, v in value.items():
+                walk(f'{prefix}.{k}' if prefix else str(k), v)
+        else:
+            flat[prefix] = value
+
+    walk('', section.get('ros__parameters', {}))
+    known = set(flat_names(graph))
+    return from_flat({k: v for k, v in flat.items() if k in known}, graph,
+                     CpgParameters.defaults(graph))
+
+
+def default_network(config_file: str | os.PathLike | None = None,
+                    params_file: str | os.PathLike | None = None, state=None,
+                    rng: np.random.Generator | None = None) -> CpgNetwork:
+    """The network as the node builds it: network config YAML (default configuration A)
+    and parameters from a node parameter file (default Table 1)."""
+    cfg = NetworkConfig.from_yaml(config_file) if config_file else NetworkConfig()
+    params = parameters_from_ros_yaml(params_file, cfg.graph) if params_file else None
+    return cfg.make_network(params, state=state, rng=rng)
