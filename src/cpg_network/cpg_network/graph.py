@@ -306,7 +306,7 @@ def check_offsets(graph: CpgGraph, edge_offsets: Sequence[float]) -> None:
             names = ' -> '.join(graph.joints[n] for n in cycle + [cycle[0]])
             raise ValueError(
                 f'graph {graph.name!r}: phase offsets around the cycle {names} sum to '
-                f'{math.degrees(err):.6g} deg, not 0 mod 360 (closing edge: {e.i} hears '
+                f'{math.degrees(-err):.6g} deg (mod 360), not 0 (closing edge: {e.i} hears '
                 f'{e.j}, Delta = {math.degrees(offs[m]):.6g} deg); the offsets along every '
                 'cycle must add up to a multiple of 2 pi')
 
