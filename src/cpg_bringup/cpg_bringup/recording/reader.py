@@ -224,8 +224,9 @@ def iter_decoded(path, topics: Optional[Iterable[str]] = None,
     for m in iter_raw(path, topics, truncated):
         dec = decoders.get(m.type)
         if dec is None:
-            dec = factory.decoder_for('cdr', Schema(id=0, name=m.type, encoding='ros2msg',
-                                                    data=m.schema))
+            # the factory caches by schema id: one id per type here (files may differ)
+            dec = factory.decoder_for('cdr', Schema(id=len(decoders) + 1, name=m.type,
+                                                    encoding='ros2msg', data=m.schema))
             decoders[m.type] = dec
         yield m, dec(m.data)
 
