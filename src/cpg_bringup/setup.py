@@ -23,6 +23,8 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder_node = cpg_bringup.recorder_node:main',
+            'read_recording = cpg_bringup.recording.reader:main',
+            'rclpy_pingpong = cpg_bringup.pingpong:main',
         ],
     },
 )
