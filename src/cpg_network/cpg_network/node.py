@@ -1,0 +1,502 @@
+"""`cpg_network_node`: the CPG network (Eq. 1-3, Section II.B) as a ROS 2 node.
+
+Thin: it declares the parameters, converts messages to `CpgParameters` at the edge,
+keeps time and publishes; the dynamics are `network.CpgNetwork`.
+
+Topics (relative names):
+
+* sub `cpg_parameters` (cpg_interfaces/CpgParameters, reliable, depth 100): parameter
+  sets from the controller. A set is refused whole (logged, throttled, and counted on
+  `/diagnostics`) if anything in it is invalid; the node goes on with its last good set.
+* pub `joint_commands` (sensor_msgs/JointState, reliable, depth 1000): position [rad]
+  and exact velocity [rad/s] of every joint (names as in docs/architecture.md), stamped
+  with the time they apply from; one per CPG step, or every `publish_decimation`-th.
+* pub `cpg_state` (cpg_interfaces/CpgState, reliable, depth 100): oscillator states and
+  synchronization errors, every `state_decimation`-th step. Reliable so that any
+  subscriber (best-effort or reliable) matches.
+* pub `/diagnostics` (diagnostic_msgs/DiagnosticArray): refused inputs, waits, timeouts.
+
+Pacing (`pacing`, read-only):
+
+* `clock`: a timer on the node clock (which follows `/clock` under `use_sim_time`);
+  each firing integrates up to the clock's time, publishing every step's command.
+  Sets from the topic apply from the next step.
+* `lockstep` (docs/architecture.md): a set stamped t_c with period_s = T_c > 0 is
+  applied at CPG time t_c, and commands stamped < t_c + T_c are then published at
+  once; then the node waits for the next set. With `wait_for_parameters` nothing is
+  published before the first set, and the CPG's time starts at that set's stamp;
+  without it, the node runs on the clock until a set with a promise comes. A wait longer
+  than `input_timeout_s` (wall clock) is reported on `/diagnostics` naming the topic and
+  the time waited; the CPG then holds its last parameters and runs on the clock until
+  the next set arrives.
+
+Parameters changed by a person (SetParameters) are validated in the on-set callback
+(refused with the reason, nothing changed) and applied in the post-set callback, from
+the next CPG step, on top of the parameters in effect (including the topic's).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
+from cpg_interfaces.msg import CpgState
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from .graph import BUILTIN_GRAPHS
+from .network import CpgParameters, NetworkConfig, SCALAR_NAMES, from_flat, to_flat
+
+NODE_NAME = 'cpg_network'
+PARAMETERS_TOPIC = 'cpg_parameters'
+MAX_CATCH_UP_STEPS = 5000
+
+
+def _float_desc(text, lo, hi, read_only=False):
+    return ParameterDescriptor(
+        description=text, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                 step=0.0)])
+
+
+def _int_desc(text, lo, hi, read_only=False):
+    return ParameterDescriptor(description=text, read_only=read_only,
+                               integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
+
+
+def _str_desc(text, read_only=True):
+    return ParameterDescriptor(description=text, read_only=read_only)
+
+
+SCALAR_DESCRIPTORS = {
+    'frequency_hz': ('flapping frequency omega / (2 pi) [Hz], > 0', 0.01, 50.0),
+    'sigma': ('Hopf bifurcation parameter (Eq. 1): +1 flapping, -1 gliding', -1.0, 1.0),
+    'split_cycle_delta_rad_s': ('split-cycle delta of Eq. (3) [rad/s], 0 <= delta < omega/2; '
+                                '0 = symmetric stroke', 0.0, 150.0),
+    'coupling_gain': ('coupling gain k of Eq. (2), >= 0 (Table 1: 50)', 0.0, 1000.0),
+    'convergence_rate': ('convergence rate lambda of Eq. (1), > 0 (Table 1: 10)', 1e-3, 1000.0),
+}
+
+
+def stamp_to_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(t_ns: int) -> TimeMsg:
+    return TimeMsg(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def params_from_msg(msg, base: CpgParameters, graph) -> CpgParameters:
+    """A CpgParameters message on top of `base`; ValueError (whole set refused) if invalid.
+
+    Scalars are always taken from the message; empty arrays leave the values unchanged.
+    """
+    names = [str(n) for n in msg.joint_names]
+    amps = list(msg.amplitudes_rad)
+    biases = list(msg.biases_rad)
+    if len(set(names)) != len(names):
+        raise ValueError(f'joint_names repeats a joint: {names}')
+    for label, arr in (('amplitudes_rad', amps), ('biases_rad', biases)):
+        if arr and len(arr) != len(names):
+            raise ValueError(f'{label} has {len(arr)} values for {len(names)} joint_names; give '
+                             'one per joint name, or none to leave them unchanged')
+    unknown = [n for n in names if n not in graph.joints]
+    if unknown:
+        raise ValueError(f'unknown joint names {unknown}; this node has {list(graph.joints)}')
+    leaders = [str(n) for n in msg.phase_leaders]
+    followers = [str(n) for n in msg.phase_followers]
+    offsets = list(msg.phase_offsets_rad)
+    if not (len(leaders) == len(followers) == len(offsets)):
+        raise ValueError(f'phase_leaders ({len(leaders)}), phase_followers ({len(followers)}) '
+                         f'and phase_offsets_rad ({len(offsets)}) must have equal lengths')
+    for n in leaders + followers:
+        if n not in graph.joints:
+            raise ValueError(f'phase offset names unknown joint {n!r}; this node has '
+                             f'{list(graph.joints)}')
+    changes = {f: getattr(msg, f) for f in SCALAR_NAMES}
+    if amps:
+        changes['amplitudes_rad'] = dict(zip(names, amps))
+    if biases:
+        changes['biases_rad'] = dict(zip(names, biases))
+    if offsets:
+        pairs = list(zip(leaders, followers))
+        if len(set(pairs)) != len(pairs):
+            raise ValueError('a phase offset pair is given twice')
+        changes['phase_offsets_rad'] = dict(zip(pairs, offsets))
+    p = base.updated(**changes)
+    p.validate_for(graph)
+    return p
+
+
+class CpgNetworkNode(Node):
+    """The node; see the module docstring. kwargs go to rclpy's Node (context, overrides)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        log = self.get_logger()
+        # -- structure (read-only) -----------------------------------------------------
+        self.declare_parameter('network_file', '', _str_desc(
+            'network YAML (graph and per-joint patterns, see cpg_network.network.NetworkConfig);'
+            ' empty: the builtin `graph` with identity patterns'))
+        self.declare_parameter('graph', 'configuration_a', _str_desc(
+            f'builtin graph when network_file is empty: {sorted(BUILTIN_GRAPHS)}'))
+        self.declare_parameter('seed', 0, _int_desc(
+            'initial oscillator state: -1 = on the synchronized limit cycle; otherwise random '
+            'from numpy.random.default_rng(seed)', -1, 2 ** 31 - 1, read_only=True))
+        self.declare_parameter('step_size_s', 0.001, _float_desc(
+            'fixed RK4 step of the CPG [s]', 1e-5, 0.02, read_only=True))
+        self.declare_parameter('pacing', 'clock', _str_desc(
+            "'clock': timer on the node clock (use_sim_time follows /clock); 'lockstep': run "
+            'ahead to the horizon promised by the last cpg_parameters set, then wait'))
+        # -- run-time options ------------------------------------------------------------
+        self.declare_parameter('publish_decimation', 1, _int_desc(
+            'publish joint_commands every n-th CPG step', 1, 1000))
+        self.declare_parameter('state_decimation', 10, _int_desc(
+            'publish cpg_state every n-th CPG step', 1, 100000))
+        self.declare_parameter('wait_for_parameters', False, ParameterDescriptor(
+            description='publish nothing before the first cpg_parameters set'))
+        self.declare_parameter('input_timeout_s', 1.0, _float_desc(
+            'wall-clock wait for cpg_parameters (lockstep) before reporting it on /diagnostics '
+            'and going on with the last parameters [s]', 0.01, 3600.0))
+        self.declare_parameter('diagnostics_period_s', 1.0, _float_desc(
+            'period of the /diagnostics status (wall clock) [s]', 0.05, 60.0))
+
+        network_file = self.get_parameter('network_file').value
+        graph_name = self.get_parameter('graph').value
+        if network_file:
+            cfg = NetworkConfig.from_yaml(network_file)
+        else:
+            if graph_name not in BUILTIN_GRAPHS:
+                raise ValueError(f'graph = {graph_name!r}: unknown; accepted: '
+                                 f'{sorted(BUILTIN_GRAPHS)}')
+            cfg = NetworkConfig(BUILTIN_GRAPHS[graph_name]())
+        self.graph = cfg.graph
+        pacing = self.get_parameter('pacing').value
+        if pacing not in ('clock', 'lockstep'):
+            raise ValueError(f"pacing = {pacing!r}: accepted 'clock' or 'lockstep'")
+        self.pacing = pacing
+
+        # -- CPG parameters ----------------------------------------------------------------
+        defaults = to_flat(CpgParameters.defaults(self.graph), self.graph)
+        self._cpg_names = set(defaults)
+        for name in SCALAR_NAMES:
+            text, lo, hi = SCALAR_DESCRIPTORS[name]
+            self.declare_parameter(name, defaults[name], _float_desc(text, lo, hi))
+        for j in self.graph.joints:
+            self.declare_parameter(f'amplitude_deg.{j}', defaults[f'amplitude_deg.{j}'],
+                                   _float_desc(f'oscillation amplitude rho of {j} [deg], > 0',
+                                               1e-3, 180.0))
+            self.declare_parameter(f'bias_deg.{j}', defaults[f'bias_deg.{j}'],
+                                   _float_desc(f'bias a of {j} [deg]', -180.0, 180.0))
+        for i, j in self.graph.offset_keys:
+            self.declare_parameter(
+                f'phase_offset_deg.{i}.{j}', defaults[f'phase_offset_deg.{i}.{j}'],
+                _float_desc(f'phase offset Delta_ij by which {i} leads {j} [deg] (Eq. 2)',
+                            -360.0, 360.0))
+        flat = {n: self.get_parameter(n).value for n in self._cpg_names}
+        params = from_flat(flat, self.graph, CpgParameters.defaults(self.graph))
+
+        seed = self.get_parameter('seed').value
+        rng = np.random.default_rng(seed) if seed >= 0 else None
+        self.network = cfg.make_network(params, rng=rng)
+        self._latest = params           # base for partial updates from either source
+        self._h_ns = int(round(self.get_parameter('step_size_s').value * 1e9))
+        self._h = self._h_ns * 1e-9
+        self._pub_decim = self.get_parameter('publish_decimation').value
+        self._state_decim = self.get_parameter('state_decimation').value
+        self._wait_first = self.get_parameter('wait_for_parameters').value
+        self._timeout_s = self.get_parameter('input_timeout_s').value
+
+        # -- time and lockstep state ---------------------------------------------------
+        self._t_ns = None               # CPG time of the next output
+        self._k = 0                     # steps taken
+        self._queue: list[tuple[int, CpgParameters]] = []
+        self._horizon_ns = None         # commands stamped < horizon may be published
+        self._got_set = False
+        self._wait_started = None       # wall time when the horizon was reached
+        self._timed_out = False
+        # -- counters for /diagnostics ------------------------------------------------
+        self.stats = {'accepted_cpg_parameters': 0, 'rejected_cpg_parameters': 0,
+                      'rejected_parameter_changes': 0, 'late_cpg_parameters': 0, 'waits': 0,
+                      'timeouts': 0, 'skipped_steps': 0, 'published_commands': 0}
+        self._longest_wait_s = 0.0
+        self._last_rejection = ''
+        self._last_timeout = ''
+
+        # -- interfaces ------------------------------------------------------------------
+        reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self._pub_cmd = self.create_publisher(JointState, 'joint_commands', reliable)
+        self._pub_state = self.create_publisher(
+            CpgState, 'cpg_state', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(CpgParametersMsg, PARAMETERS_TOPIC, self._on_cpg_parameters,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = self.create_timer(self._h * self._pub_decim, self._on_clock_timer)
+        self._watch = self.create_timer(0.01, self._on_watch_timer, clock=self._wall)
+        self._diag_period = self.get_parameter('diagnostics_period_s').value
+        self._diag_timer = self.create_timer(self._diag_period, self.publish_diagnostics,
+                                             clock=self._wall)
+        self._joint_names = list(self.graph.joints)
+        self._edge_leaders = [e.i for e in self.graph.edges]
+        self._edge_followers = [e.j for e in self.graph.edges]
+        log.info(f'{self.graph.name}: {len(self.graph.joints)} joints, '
+                 f'{len(self.graph.edges)} edges, pacing {pacing}, step {self._h} s, '
+                 f'{params.frequency_hz} Hz')
+
+    # -- ROS parameters ----------------------------------------------------------------
+    def _validate_parameters(self, params) -> SetParametersResult:
+        flat = {}
+        for p in params:
+            if p.name in self._cpg_names:
+                flat[p.name] = p.value
+            elif p.name == 'input_timeout_s' and not (p.value > 0 and math.isfinite(p.value)):
+                return SetParametersResult(successful=False,
+                                           reason='input_timeout_s must be a finite value > 0 s')
+        if flat:
+            try:
+                from_flat(flat, self.graph, self._latest)
+            except (ValueError, TypeError) as exc:
+                self.stats['rejected_parameter_changes'] += 1
+                return SetParametersResult(successful=False, reason=f'refused: {exc}')
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        flat = {p.name: p.value for p in params if p.name in self._cpg_names}
+        for p in params:
+            if p.name == 'publish_decimation':
+                self._pub_decim = int(p.value)
+            elif p.name == 'state_decimation':
+                self._state_decim = int(p.value)
+            elif p.name == 'wait_for_parameters':
+                self._wait_first = bool(p.value)
+            elif p.name == 'input_timeout_s':
+                self._timeout_s = float(p.value)
+        if flat:
+            new = from_flat(flat, self.graph, self._latest)
+            self._latest = new
+            self.network.set_parameters(new)
+            self.get_logger().info(f'parameters changed: {sorted(flat)}')
+
+    # -- topic input -------------------------------------------------------------------
+    def _reject(self, reason: str) -> None:
+        self.stats['rejected_cpg_parameters'] += 1
+        self._last_rejection = reason
+        self.get_logger().warning(f'{PARAMETERS_TOPIC} refused: {reason}',
+                                  throttle_duration_sec=1.0)
+        self.publish_diagnostics()
+
+    def _on_cpg_parameters(self, msg) -> None:
+        try:
+            period_s = float(msg.period_s)
+            if not (math.isfinite(period_s) and period_s >= 0.0):
+                raise ValueError(f'period_s = {msg.period_s!r}: must be finite and >= 0')
+            p = params_from_msg(msg, self._latest, self.graph)
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
+            self._reject(str(exc))
+            return
+        self.stats['accepted_cpg_parameters'] += 1
+        self._latest = p
+        try:
+            self._accept(p, stamp_ns, int(round(period_s * 1e9)))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f'applying {PARAMETERS_TOPIC} failed: {exc}',
+                                    throttle_duration_sec=1.0)
+
+    def _accept(self, p, stamp_ns, period_ns):
+        if self._wait_started is not None:
+            waited = time.monotonic() - self._wait_started
+            self._longest_wait_s = max(self._longest_wait_s, waited)
+            self._wait_started = None
+        self._timed_out = False
+        first = not self._got_set
+        self._got_set = True
+        if self.pacing == 'clock':
+            self.network.set_parameters(p)
+            return
+        if self._t_ns is None and first:
+            self._t_ns = stamp_ns           # the CPG's time starts at the first set
+        if stamp_ns <= self._t_ns:
+            if stamp_ns < self._t_ns:
+                self.stats['late_cpg_parameters'] += 1
+            self.network.set_parameters(p)
+        else:
+            self._queue.append((stamp_ns, p))
+            self._queue.sort(key=lambda e: e[0])
+        if period_ns > 0:
+            h = stamp_ns + period_ns
+            self._horizon_ns = h if self._horizon_ns is None else max(self._horizon_ns, h)
+        self._run_lockstep()
+
+    # -- stepping ----------------------------------------------------------------------
+    def _emit_and_step(self) -> None:
+        pos, vel = self.network.outputs()
+        t_ns = self._t_ns
+        if self._k % self._pub_decim == 0:
+            msg = JointState()
+            msg.header.stamp = ns_to_stamp(t_ns)
+            msg.name = self._joint_names
+            msg.position = pos.tolist()
+            msg.velocity = vel.tolist()
+            self._pub_cmd.publish(msg)
+            self.stats['published_commands'] += 1
+        if self._k % self._state_decim == 0:
+            self._publish_state(t_ns, pos, vel)
+        self.network.step(self._h)
+        self._t_ns = t_ns + self._h_ns
+        self._k += 1
+
+    def _publish_state(self, t_ns, pos, vel) -> None:
+        x = self.network.state
+        p = self.network.parameters
+        msg = CpgState()
+        msg.header.stamp = ns_to_stamp(t_ns)
+        msg.frequency_hz = p.frequency_hz
+        msg.sigma = p.sigma
+        msg.joint_names = self._joint_names
+        msg.x = x[:, 0].tolist()
+        msg.v = x[:, 1].tolist()
+        msg.position_rad = pos.tolist()
+        msg.velocity_rad_s = vel.tolist()
+        msg.edge_leaders = self._edge_leaders
+        msg.edge_followers = self._edge_followers
+        msg.sync_errors_rad = self.network.sync_errors().tolist()
+        self._pub_state.publish(msg)
+
+    def _apply_queued(self) -> None:
+        while self._queue and self._queue[0][0] <= self._t_ns:
+            self.network.set_parameters(self._queue.pop(0)[1])
+
+    def _clock_now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _run_until(self, limit_ns: int, skip: bool = True) -> None:
+        """Publish and step while the next output's time is < limit_ns.
+
+        skip: on the clock, more than MAX_CATCH_UP_STEPS behind, jump the CPG's time to the
+        clock (counted as skipped_steps) instead of catching up.
+        """
+        n = 0
+        while self._t_ns < limit_ns:
+            self._apply_queued()
+            self._emit_and_step()
+            n += 1
+            if skip and n >= MAX_CATCH_UP_STEPS:
+                behind = (limit_ns - self._t_ns) // self._h_ns
+                if behind > 0:
+                    self.stats['skipped_steps'] += int(behind)
+                    self._t_ns += int(behind) * self._h_ns
+                break
+
+    def _run_lockstep(self) -> None:
+        if self._t_ns is None:
+            return
+        if self._horizon_ns is not None:
+            self._run_until(self._horizon_ns, skip=False)
+        if self._horizon_ns is not None and self._t_ns >= self._horizon_ns \
+                and not self._timed_out and self._wait_started is None:
+            self._wait_started = time.monotonic()
+            self.stats['waits'] += 1
+
+    def _on_clock_timer(self) -> None:
+        try:
+            now_ns = self._clock_now_ns()
+            if now_ns <= 0:
+                return                   # use_sim_time and no /clock yet
+            if self._wait_first and not self._got_set:
+                return
+            if self._t_ns is None:
+                self._t_ns = now_ns
+            if self.pacing == 'clock':
+                self._run_until(now_ns + 1)
+            elif self._horizon_ns is None or self._timed_out:
+                # Lockstep before any promise (without wait_for_parameters) or after a
+                # timeout: run on the clock with the last parameters.
+                self._run_until(now_ns + 1)
+        except Exception as exc:  # noqa: BLE001
+            if rclpy.ok(context=self.context):
+                self.get_logger().error(f'CPG step failed: {exc}', throttle_duration_sec=1.0)
+
+    def _on_watch_timer(self) -> None:
+        if self.pacing != 'lockstep' or self._wait_started is None or self._timed_out:
+            return
+        waited = time.monotonic() - self._wait_started
+        if waited > self._timeout_s:
+            self._timed_out = True
+            self.stats['timeouts'] += 1
+            self._longest_wait_s = max(self._longest_wait_s, waited)
+            self._last_timeout = (f'waited {waited:.3f} s (wall clock) for {PARAMETERS_TOPIC} '
+                                  f'at CPG time {self._t_ns * 1e-9:.6f} s; holding the last '
+                                  'parameters and running on the clock')
+            self.get_logger().warning(self._last_timeout, throttle_duration_sec=1.0)
+            self.publish_diagnostics()
+
+    # -- diagnostics -------------------------------------------------------------------
+    def publish_diagnostics(self) -> None:
+        st = DiagnosticStatus()
+        st.name = 'cpg_network: inputs'
+        st.hardware_id = self.get_fully_qualified_name()
+        problems = []
+        if self.stats['rejected_cpg_parameters']:
+            problems.append(f"{self.stats['rejected_cpg_parameters']} {PARAMETERS_TOPIC} "
+                            f'refused (last: {self._last_rejection})')
+        if self._timed_out:
+            problems.append(self._last_timeout)
+        st.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        st.message = '; '.join(problems) if problems else 'ok'
+        values = {k: str(v) for k, v in self.stats.items()}
+        values.update({
+            'pacing': self.pacing,
+            'cpg_time_s': '' if self._t_ns is None else f'{self._t_ns * 1e-9:.6f}',
+            'waiting_for': PARAMETERS_TOPIC if self._wait_started is not None else '',
+            'waited_s': '' if self._wait_started is None
+            else f'{time.monotonic() - self._wait_started:.3f}',
+            'longest_wait_s': f'{self._longest_wait_s:.3f}',
+            'last_rejection': self._last_rejection,
+            'last_timeout': self._last_timeout,
+        })
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self._pub_diag.publish(arr)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CpgNetworkNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        # Invalid configuration at start-up (parameter file, network file).
+        print(f'cpg_network_node: invalid configuration: {exc}', flush=True)
+        raise SystemExit(2)
+    except Exception:  # noqa: BLE001
+        # SIGTERM shuts the context down; rclpy may then fail inside spin() with an
+        # RCLError instead of ExternalShutdownException. Only then is it benign.
+        if node is None or rclpy.ok(context=node.context):
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,251 @@
+"""cpg_network_node in-process: a fresh rclpy Context per test (ROS_DOMAIN_ID set below)."""
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ['ROS_DOMAIN_ID'] = '117'
+
+import rclpy  # noqa: E402
+from cpg_interfaces.msg import CpgParameters as CpgParametersMsg  # noqa: E402
+from cpg_interfaces.msg import CpgState  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from cpg_network.graph import JOINTS_ONE_SEGMENT  # noqa: E402
+from cpg_network.node import CpgNetworkNode  # noqa: E402
+
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Harness:
+    def __init__(self, overrides=()):
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = CpgNetworkNode(context=self.ctx, parameter_overrides=list(overrides))
+        self.probe = rclpy.create_node('probe', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+        self.cmds, self.states, self.diags = [], [], []
+        self.probe.create_subscription(JointState, 'joint_commands', self.cmds.append, RELIABLE)
+        self.probe.create_subscription(CpgState, 'cpg_state', self.states.append, RELIABLE)
+        self.probe.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
+        self.pub = self.probe.create_publisher(CpgParametersMsg, 'cpg_parameters', RELIABLE)
+
+    def spin(self, seconds, until=None):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.005)
+            if until is not None and until():
+                return True
+        return False
+
+    def wait_matched(self):
+        assert self.spin(3.0, lambda: self.pub.get_subscription_count() > 0)
+
+    def close(self):
+        self.ex.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def harness_factory():
+    made = []
+
+    def make(**overrides):
+        h = Harness([Parameter(k, value=v) for k, v in overrides.items()])
+        made.append(h)
+        return h
+    yield make
+    for h in made:
+        h.close()
+
+
+def message_from(params, stamp_ns=0, period_s=0.0):
+    """A full CpgParameters message for the node's graph from core parameters."""
+    m = CpgParametersMsg()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    m.period_s = period_s
+    for f in ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
+              'convergence_rate'):
+        setattr(m, f, float(getattr(params, f)))
+    m.joint_names = list(params.amplitudes_rad)
+    m.amplitudes_rad = [params.amplitudes_rad[j] for j in m.joint_names]
+    m.biases_rad = [params.biases_rad[j] for j in m.joint_names]
+    keys = list(params.phase_offsets_rad)
+    m.phase_leaders = [k[0] for k in keys]
+    m.phase_followers = [k[1] for k in keys]
+    m.phase_offsets_rad = [params.phase_offsets_rad[k] for k in keys]
+    return m
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def test_declares_every_tunable_with_description_and_range(harness_factory):
+    h = harness_factory()
+    node = h.node
+    names = ['frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
+             'convergence_rate', 'step_size_s', 'publish_decimation', 'input_timeout_s',
+             'amplitude_deg.right_flap', 'bias_deg.left_lead_lag',
+             'phase_offset_deg.right_pitch.right_flap', 'phase_offset_deg.left_flap.right_flap']
+    for n in names:
+        d = node.describe_parameter(n)
+        assert d.description, n
+        assert d.floating_point_range or d.integer_range, n
+    for n in ('pacing', 'wait_for_parameters', 'network_file', 'graph', 'seed'):
+        assert node.describe_parameter(n).description
+    assert node.get_parameter('bias_deg.right_lead_lag').value == pytest.approx(-5.0)
+    assert node.get_parameter('amplitude_deg.right_flap').value == pytest.approx(50.0)
+
+
+def test_publishes_joint_commands_with_the_six_names(harness_factory):
+    h = harness_factory()
+    assert h.spin(3.0, lambda: len(h.cmds) >= 100 and len(h.states) >= 3)
+    m = h.cmds[-1]
+    assert list(m.name) == list(JOINTS_ONE_SEGMENT)
+    assert len(m.position) == len(m.velocity) == 6
+    stamps = np.array([stamp_ns(c) for c in h.cmds])
+    assert np.all(np.diff(stamps) == 1_000_000)        # one per 1 ms step, in order
+    s = h.states[-1]
+    assert list(s.joint_names) == list(JOINTS_ONE_SEGMENT)
+    assert len(s.sync_errors_rad) == len(s.edge_leaders) == 10
+
+
+def test_valid_set_parameters_takes_effect(harness_factory):
+    h = harness_factory()
+    before = h.node.network.outputs()[0]
+    res = h.node.set_parameters([Parameter('frequency_hz', value=6.0),
+                                 Parameter('bias_deg.right_pitch', value=8.0),
+                                 Parameter('phase_offset_deg.right_pitch.right_flap', value=70.0)])
+    assert all(r.successful for r in res)
+    p = h.node.network.parameters
+    assert p.frequency_hz == 6.0
+    assert p.biases_rad['right_pitch'] == pytest.approx(math.radians(8.0))
+    assert p.phase_offsets_rad[('right_pitch', 'right_flap')] == pytest.approx(math.radians(70))
+    assert np.allclose(h.node.network.outputs()[0], before, atol=1e-12)   # continuous
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('split_cycle_delta_rad_s', 40.0, 'omega / 2'),
+    ('frequency_hz', 0.0, ''),                 # outside the declared range
+    ('amplitude_deg.right_flap', -3.0, ''),
+    ('coupling_gain', -1.0, ''),
+    ('convergence_rate', float('nan'), 'convergence_rate'),
+    ('bias_deg.right_flap', float('inf'), ''),
+])
+def test_invalid_set_parameters_refused_with_reason_and_change_nothing(harness_factory, name,
+                                                                      value, reason):
+    h = harness_factory()
+    p0 = h.node.network.parameters
+    v0 = h.node.get_parameter(name).value
+    res = h.node.set_parameters([Parameter(name, value=value)])
+    assert not res[0].successful
+    assert res[0].reason and reason in res[0].reason
+    assert h.node.network.parameters is p0
+    assert h.node.get_parameter(name).value == v0
+
+
+def test_one_bad_value_refuses_the_whole_set(harness_factory):
+    h = harness_factory()
+    p0 = h.node.network.parameters
+    res = h.node.set_parameters_atomically([Parameter('frequency_hz', value=5.0),
+                                            Parameter('split_cycle_delta_rad_s', value=20.0)])
+    assert not res.successful and 'omega / 2' in res.reason
+    assert h.node.network.parameters is p0
+    assert h.node.get_parameter('frequency_hz').value == 9.0
+
+
+def bad_messages(p):
+    m1 = message_from(p)
+    m1.frequency_hz = float('nan')
+    m2 = message_from(p)
+    m2.amplitudes_rad = m2.amplitudes_rad[:3]
+    m3 = message_from(p)
+    m3.joint_names = ['tail'] + list(m3.joint_names[1:])
+    m4 = message_from(p)
+    m4.phase_offsets_rad = [float('inf')] * len(m4.phase_offsets_rad)
+    m5 = message_from(p)
+    m5.convergence_rate = -1.0
+    m6 = message_from(p)
+    m6.phase_leaders = ['right_pitch']
+    m6.phase_followers = ['left_pitch']
+    m6.phase_offsets_rad = [0.3]
+    m7 = message_from(p)
+    m7.amplitudes_rad = [0.0] * 6
+    m8 = message_from(p)
+    m8.period_s = float('nan')
+    return [m1, m2, m3, m4, m5, m6, m7, m8]
+
+
+def test_bad_topic_input_is_refused_counted_and_node_keeps_running(harness_factory):
+    h = harness_factory()
+    h.wait_matched()
+    p0 = h.node.network.parameters
+    msgs = bad_messages(p0)
+    for m in msgs:
+        h.pub.publish(m)
+    assert h.spin(3.0, lambda: h.node.stats['rejected_cpg_parameters'] == len(msgs))
+    assert h.node.network.parameters is p0
+    # Counted on /diagnostics with the reason.
+    assert h.spin(3.0, lambda: any(
+        kv.key == 'rejected_cpg_parameters' and kv.value == str(len(msgs))
+        for d in h.diags for s in d.status for kv in s.values))
+    last = [s for d in h.diags for s in d.status][-1]
+    assert last.level == last.WARN and 'refused' in last.message
+    # Still running, and a valid set is accepted.
+    n = len(h.cmds)
+    good = message_from(p0.updated(frequency_hz=7.0))
+    h.pub.publish(good)
+    assert h.spin(3.0, lambda: h.node.network.parameters.frequency_hz == 7.0)
+    assert h.spin(2.0, lambda: len(h.cmds) > n + 50)
+
+
+def test_lockstep_publishes_up_to_the_promised_horizon_then_waits(harness_factory):
+    h = harness_factory(pacing='lockstep', wait_for_parameters=True, input_timeout_s=0.3)
+    h.wait_matched()
+    assert not h.spin(0.3, lambda: len(h.cmds) > 0)         # nothing before the first set
+    p0 = h.node.network.parameters
+    t0 = 2_000_000_000                                       # the controller's t_c = 2 s
+    h.pub.publish(message_from(p0, t0, 0.01))
+    assert h.spin(2.0, lambda: len(h.cmds) >= 10)
+    h.spin(0.1)
+    stamps = [stamp_ns(c) for c in h.cmds]
+    assert stamps == [t0 + k * 1_000_000 for k in range(10)]  # stamped t_c .. < t_c + T_c
+    # The next set, stamped t_c + T_c, applies from that time on.
+    p1 = p0.updated(frequency_hz=6.0)
+    h.pub.publish(message_from(p1, t0 + 10_000_000, 0.01))
+    assert h.spin(2.0, lambda: len(h.cmds) >= 20)
+    h.spin(0.1)
+    assert len(h.cmds) == 20
+    assert stamp_ns(h.cmds[-1]) == t0 + 19_000_000
+    assert h.node.network.parameters.frequency_hz == 6.0
+    # No further set: after input_timeout_s the wait is reported naming the topic.
+    assert h.spin(3.0, lambda: h.node.stats['timeouts'] == 1)
+    h.spin(0.2)
+    msgs = [s.message for d in h.diags for s in d.status]
+    assert any('cpg_parameters' in m and 'waited' in m for m in msgs)
+    assert h.node.stats['waits'] >= 2
+
+
+def test_lockstep_applies_a_set_at_its_stamp(harness_factory):
+    """A set stamped ahead of the CPG's time is applied when the CPG reaches it."""
+    h = harness_factory(pacing='lockstep', wait_for_parameters=True, input_timeout_s=5.0)
+    h.wait_matched()
+    p0 = h.node.network.parameters
+    h.pub.publish(message_from(p0, 0, 0.02))
+    h.pub.publish(message_from(p0.updated(sigma=-1.0), 5_000_000, 0.0))
+    assert h.spin(2.0, lambda: len(h.cmds) >= 20)
+    h.spin(0.1)
+    assert len(h.cmds) == 20
+    assert h.node.network.parameters.sigma == -1.0
