@@ -22,6 +22,10 @@ try:  # pragma: no cover - exercised by the import itself
     def _jit(f):
         return numba.njit(cache=True, fastmath=False, nogil=True)(f)
 except ImportError:  # pragma: no cover
+    import warnings
+    warnings.warn('cpg_flight_sim: numba is not importable; the simulator runs its kernels as '
+                  'plain Python, about 100x slower (pip install numba, see requirements.txt)',
+                  RuntimeWarning, stacklevel=2)
     HAVE_NUMBA = False
 
     def _jit(f):
@@ -39,6 +43,25 @@ P_HOLD = 42
 ST_OK, ST_GROUND, ST_NAN, ST_SPEED, ST_RATE = 0, 1, 2, 3, 4
 # layout of the event/limits vector lim: ground altitude [m], max speed, max rate
 TWO_PI = 2.0 * math.pi
+HALF_PI = 0.5 * math.pi
+
+
+@_jit
+def reversed_flow_cubics(dk):
+    """Cubic corrections a g^2 + b g^3 of Eq. (6) for alpha beyond +-pi/2 (g = 0..1 at +-pi):
+    (a+, b+, a-, b-) for C_L then for C_D, so that both are C^1 across alpha = +-pi."""
+    pi = math.pi
+    jl = dk[1] * (math.sin(dk[2] * pi + dk[3]) - math.sin(-dk[2] * pi + dk[3]))
+    kl = dk[1] * dk[2] * (math.cos(dk[2] * pi + dk[3]) - math.cos(-dk[2] * pi + dk[3]))
+    jd = -dk[5] * (math.cos(dk[6] * pi + dk[7]) - math.cos(-dk[6] * pi + dk[7]))
+    kd = dk[5] * dk[6] * (math.sin(dk[6] * pi + dk[7]) - math.sin(-dk[6] * pi + dk[7]))
+    s_l = -0.25 * pi * kl
+    s_d = -0.25 * pi * kd
+    # c(1) = V, c'(1) = S  ->  a = 3 V - S, b = S - 2 V; V = -J/2 (+ side), +J/2 (- side)
+    return (3 * (-0.5 * jl) - s_l, s_l - 2 * (-0.5 * jl), 3 * (0.5 * jl) - s_l,
+            s_l - 2 * (0.5 * jl),
+            3 * (-0.5 * jd) - s_d, s_d - 2 * (-0.5 * jd), 3 * (0.5 * jd) - s_d,
+            s_d - 2 * (0.5 * jd))
 
 
 @_jit
@@ -78,6 +101,7 @@ def _wing(vb0, vb1, vb2, wb0, wb1, wb2, phi, theta, psi, fold, phid, thetad, psi
     cl_off, cl_amp, cl_fac, cl_ph = p[P_DK], p[P_DK + 1], p[P_DK + 2], p[P_DK + 3]
     cd_off, cd_amp, cd_fac, cd_ph = p[P_DK + 4], p[P_DK + 5], p[P_DK + 6], p[P_DK + 7]
     cl0, cm0, cma, cn0 = p[P_CL0], p[P_CM0], p[P_CMA], p[P_CN0]
+    ap_l, bp_l, an_l, bn_l, ap_d, bp_d, an_d, bn_d = reversed_flow_cubics(p[P_DK:P_DK + 8])
     ct, st = math.cos(theta), math.sin(theta)
     two = p[P_TWO] != 0.0
     r1 = p[P_R1]
@@ -124,6 +148,16 @@ def _wing(vb0, vb1, vb2, wb0, wb1, wb2, phi, theta, psi, fold, phid, thetad, psi
         alpha = (alpha + math.pi) % TWO_PI - math.pi
         cl = cl_off + cl_amp * math.sin(cl_fac * alpha + cl_ph)
         cd = cd_off - cd_amp * math.cos(cd_fac * alpha + cd_ph)
+        # reversed flow (|alpha| > pi/2): cubic correction making C_L, C_D continuously
+        # differentiable at alpha = +-pi (Eq. 6 is not 2 pi periodic); zero for |alpha| <= pi/2
+        if alpha > HALF_PI:
+            g = (alpha - HALF_PI) / HALF_PI
+            cl += (ap_l + bp_l * g) * g * g
+            cd += (ap_d + bp_d * g) * g * g
+        elif alpha < -HALF_PI:
+            g = (-HALF_PI - alpha) / HALF_PI
+            cl += (an_l + bn_l * g) * g * g
+            cd += (an_d + bn_d * g) * g * g
         q = 0.5 * rho * v2 * ci * dr[i]
         lift = cl * q + k_rot * ci * ci * vr * dr[i]
         drag = cd * q

@@ -32,7 +32,7 @@ import numpy as np
 
 from .params import VehicleParams
 
-__all__ = ['ModelData', 'aero_wrench_numpy', 'element_flow_numpy']
+__all__ = ['ModelData', 'aero_wrench_numpy', 'element_flow_numpy', 'force_coefficients']
 
 # Layout of the packed scalar parameter vector ModelData.p (shared with _kernels.py).
 P_THETA_S, P_D, P_RHO, P_X0 = 0, 1, 4, 5
@@ -159,6 +159,27 @@ def element_flow_numpy(v_b, omega_b, jpos, jrate, model: ModelData):
                 t_bw=t_bw, theta=theta)
 
 
+def force_coefficients(alpha, dk):
+    """C_L, C_D of Eq. (6) at alpha in (-pi, pi]; dk = the 8 packed Dickinson numbers.
+
+    Eq. (6) is not 2 pi periodic, so as printed it jumps at alpha = +-pi (flow from
+    behind the trailing edge, e.g. when the body tumbles). A cubic correction
+    a g^2 + b g^3, g = (|alpha| - pi/2) / (pi/2), zero for |alpha| <= pi/2 (the fit's own
+    range is untouched), makes both coefficients continuously differentiable on the
+    whole circle (a discontinuous right-hand side would spoil RK4's convergence).
+    """
+    from ._kernels import reversed_flow_cubics
+    alpha = np.asarray(alpha, dtype=float)
+    cl = dk[0] + dk[1] * np.sin(dk[2] * alpha + dk[3])
+    cd = dk[4] - dk[5] * np.cos(dk[6] * alpha + dk[7])
+    apl, bpl, anl, bnl, apd, bpd, and_, bnd = reversed_flow_cubics(np.asarray(dk, dtype=float))
+    g = np.clip((np.abs(alpha) - 0.5 * math.pi) / (0.5 * math.pi), 0.0, None)
+    pos = alpha > 0
+    cl = cl + np.where(pos, apl + bpl * g, anl + bnl * g) * g * g
+    cd = cd + np.where(pos, apd + bpd * g, and_ + bnd * g) * g * g
+    return cl, cd
+
+
 def aero_wrench_numpy(v_b, omega_b, jpos, jrate, model: ModelData, per_wing: bool = False):
     """Total aerodynamic force [N] and moment about the c.g. [N m], body FRD, Eq. (9)-(14).
 
@@ -180,8 +201,7 @@ def aero_wrench_numpy(v_b, omega_b, jpos, jrate, model: ModelData, per_wing: boo
     sinb = np.where(safe, -fl['V_e'][..., 2] / vrs, 0.0)
     alpha = fl['alpha']
     dk = p[P_DK:P_DK + 8]
-    cl = dk[0] + dk[1] * np.sin(dk[2] * alpha + dk[3])
-    cd = dk[4] - dk[5] * np.cos(dk[6] * alpha + dk[7])
+    cl, cd = force_coefficients(alpha, dk)
     c = model.c[None, :]
     dr = model.dr[None, :]
     q = 0.5 * p[P_RHO] * vr2 * c * dr

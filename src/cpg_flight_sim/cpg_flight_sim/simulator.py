@@ -279,7 +279,7 @@ class Simulator:
                                   self._cvel, self._ct, self._act, self._bw, self._rl, *self._m,
                                   self._dist, self._lim, self._wrench)
         else:
-            done, st = self._advance_numpy(n_steps)
+            done, st = self._advance_numpy(n_steps, self._k)
         self._k += int(done)
         self._wrench_valid = False
         if st != K.ST_OK:
@@ -328,18 +328,17 @@ class Simulator:
                 nrec = 1
             j = 0
             for s in range(int(n_steps)):
-                t = (self._k) * self.h
+                t = (self._k + done) * self.h
                 while j + 1 < len(cmd_t) and cmd_t[j + 1] <= t + 1e-9 * self.h:
                     j += 1
                 self._cpos, self._cvel, self._ct = cpc[j], cv[j], cmd_t[j]
-                d, st = self._advance_numpy(1)
+                d, st = self._advance_numpy(1, self._k + done)
                 if st != K.ST_OK:
                     break
                 done += 1
                 if record_every > 0 and (s + 1) % record_every == 0:
                     traj[nrec] = self._x
                     nrec += 1
-            self._k -= done
         # leave the last applied command held
         t_end = (self._k + done) * self.h
         j = int(np.searchsorted(cmd_t, t_end + 1e-9 * self.h, side='right')) - 1
@@ -393,11 +392,12 @@ class Simulator:
               np.ascontiguousarray(jrate, dtype=float), *self._m, self._dist, np.empty(18), xd)
         return xd
 
-    def _advance_numpy(self, n_steps: int):
-        """Pure-numpy RK4 with the held command (reference path)."""
+    def _advance_numpy(self, n_steps: int, k0: int):
+        """Pure-numpy RK4 with the held command from step k0 (reference path).
+        Returns (steps done, status); does not change self._k."""
         h = self.h
         for s in range(n_steps):
-            t = (self._k + s) * h
+            t = (k0 + s) * h
             x, xa = self._x, self._xa
 
             def jts(tau, xa_):
@@ -421,10 +421,8 @@ class Simulator:
             xn[6:10] /= np.linalg.norm(xn[6:10])
             st = K.check_state(xn, self._lim) if K.HAVE_NUMBA else _check_py(xn, self._lim)
             if st != K.ST_OK:
-                self._k += s
-                return 0, st
+                return s, st
             self._x, self._xa = xn, xan
-        self._k += n_steps
         return n_steps, K.ST_OK
 
     def _terminate(self, st: int) -> TerminalEvent:
