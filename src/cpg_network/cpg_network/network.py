@@ -259,16 +259,30 @@ class CpgNetwork:
     stays exactly synchronized, the period is 2 pi / omega and the half-cycles of the
     flap joints are those of Eq. (3); the other joints keep their offsets to the flap in
     the flap's warped phase.
+
+    rest_radius_fraction (default 1e-9): while sigma <= 0 (gliding) the state decays
+    towards the fixed point like exp(-lambda t), and with sigma back at +1 it grows back
+    like exp(+lambda t): left alone, a glide of T seconds would take about T seconds to
+    recover (and after about 70 s at lambda = 10 the state underflows to exactly 0, from
+    which Eq. 1 never restarts). So while sigma <= 0 each |x_i| is kept at least
+    rest_radius_fraction * rho_i (its phase kept): the joints rest within 1e-9 rho of
+    their biases, and flapping returns in about ln(1e9) / lambda = 2.1 s at lambda = 10
+    whatever the glide's length. This is this project's addition to Eq. (1); 0 turns it
+    off.
     """
 
     def __init__(self, graph: CpgGraph, params: CpgParameters | None = None,
                  patterns: Mapping[str, Pattern] | None = None, state=None,
                  rng: np.random.Generator | None = None, t: float = 0.0,
-                 split_cycle_switching: str = 'common'):
+                 split_cycle_switching: str = 'common', rest_radius_fraction: float = 1e-9):
         if split_cycle_switching not in ('common', 'own'):
             raise ValueError(f'split_cycle_switching = {split_cycle_switching!r}; accepted: '
                              "'common', 'own'")
         self.split_cycle_switching = split_cycle_switching
+        if not (0.0 <= rest_radius_fraction < 1e-3):
+            raise ValueError(f'rest_radius_fraction = {rest_radius_fraction!r}: accepted '
+                             '0 (off) to 1e-3')
+        self.rest_radius_fraction = float(rest_radius_fraction)
         self.graph = graph
         n = len(graph.joints)
         self._n = n
@@ -411,6 +425,8 @@ class CpgNetwork:
             self._x = self._rk4(self._x, h, self._matrix(self._upper))
         else:
             self._step_switched(h)
+        if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
+            self._floor_radius()
         if self._pattern_joints:
             self._b *= math.exp(-self._lam * h)
         if not np.all(np.isfinite(self._x)):
@@ -418,6 +434,18 @@ class CpgNetwork:
                 f'CPG state not finite after a step of {h} s at t = {self.t}: step too large for '
                 f'k = {self._params.coupling_gain}, lambda = {self._lam}?')
         self.t += h
+
+    def _floor_radius(self) -> None:
+        """While gliding, keep |x_i| >= rest_radius_fraction * rho_i (see the class doc)."""
+        x1, x2 = self._x[0::2], self._x[1::2]
+        r = np.hypot(x1, x2)
+        floor = self.rest_radius_fraction * self._rho
+        low = r < floor
+        if np.any(low):
+            phi = self.graph.potentials(self._offsets)
+            theta = np.where(r > 0.0, np.arctan2(x2, x1), phi)
+            x1[low] = floor[low] * np.cos(theta[low])
+            x2[low] = floor[low] * np.sin(theta[low])
 
     def _step_switched(self, h: float, max_events: int = 64) -> None:
         """RK4 over [t, t + h] with the switching times of Eq. (3) located.

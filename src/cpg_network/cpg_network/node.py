@@ -27,8 +27,9 @@ Pacing (`pacing`, read-only):
   published before the first set, and the CPG's time starts at that set's stamp;
   without it, the node runs on the clock until a set with a promise comes. A wait longer
   than `input_timeout_s` (wall clock) is reported on `/diagnostics` naming the topic and
-  the time waited; the CPG then holds its last parameters and runs on the clock until
-  the next set arrives.
+  the time waited; the CPG then holds its last parameters and runs on from where it
+  stopped at the wall clock's rate until the next set arrives (a set older than the
+  CPG's time then applies at once, counted as late).
 
 Parameters changed by a person (SetParameters) are validated in the on-set callback
 (refused with the reason, nothing changed) and applied in the post-set callback, from
@@ -321,6 +322,8 @@ class CpgNetworkNode(Node):
             waited = time.monotonic() - self._wait_started
             self._longest_wait_s = max(self._longest_wait_s, waited)
             self._wait_started = None
+        if self._timed_out:
+            self._horizon_ns = None         # the old promise is void; the new set's counts
         self._timed_out = False
         first = not self._got_set
         self._got_set = True
@@ -422,25 +425,31 @@ class CpgNetworkNode(Node):
                 self._t_ns = now_ns
             if self.pacing == 'clock':
                 self._run_until(now_ns + 1)
-            elif self._horizon_ns is None or self._timed_out:
-                # Lockstep before any promise (without wait_for_parameters) or after a
-                # timeout: run on the clock with the last parameters.
+            elif self._horizon_ns is None:
+                # Lockstep before any promise (without wait_for_parameters): on the clock.
                 self._run_until(now_ns + 1)
         except Exception as exc:  # noqa: BLE001
             if rclpy.ok(context=self.context):
                 self.get_logger().error(f'CPG step failed: {exc}', throttle_duration_sec=1.0)
 
     def _on_watch_timer(self) -> None:
-        if self.pacing != 'lockstep' or self._wait_started is None or self._timed_out:
+        if self.pacing != 'lockstep' or self._wait_started is None:
+            return
+        if self._timed_out:
+            # Hold the last parameters and run on from where the CPG stopped, at the
+            # wall clock's rate, until a set arrives.
+            ref_wall, ref_t = self._free_run_ref
+            self._run_until(ref_t + int((time.monotonic() - ref_wall) * 1e9) + 1)
             return
         waited = time.monotonic() - self._wait_started
         if waited > self._timeout_s:
             self._timed_out = True
+            self._free_run_ref = (time.monotonic(), self._t_ns)
             self.stats['timeouts'] += 1
             self._longest_wait_s = max(self._longest_wait_s, waited)
             self._last_timeout = (f'waited {waited:.3f} s (wall clock) for {PARAMETERS_TOPIC} '
                                   f'at CPG time {self._t_ns * 1e-9:.6f} s; holding the last '
-                                  'parameters and running on the clock')
+                                  'parameters and running on at the wall-clock rate')
             self.get_logger().warning(self._last_timeout, throttle_duration_sec=1.0)
             self.publish_diagnostics()
 

@@ -48,8 +48,24 @@ def test_sigma_minus_one_converges_to_bias(state):
     net = single(state, sigma=-1.0, bias=-0.2)
     run(net, 2.5)
     pos, vel = net.outputs()
-    assert pos[0] == pytest.approx(-0.2, abs=1e-9)
-    assert abs(vel[0]) < 1e-8
+    # At rest up to the rest floor |x| = 1e-9 rho (CpgNetwork's rest_radius_fraction).
+    assert pos[0] == pytest.approx(-0.2, abs=0.7e-9 * 1.001)
+    assert abs(vel[0]) <= OMEGA * 0.7e-9 * 1.01
+
+
+def test_flapping_returns_after_a_long_glide():
+    """The rest floor bounds the recovery time: ln(1e9) / lambda = 2.1 s at lambda = 10."""
+    net = single((0.7, 0.0), bias=0.0, sigma=-1.0)
+    run(net, 12.0)
+    assert abs(net.outputs()[0][0]) < 1e-9
+    p = net.parameters
+    net.set_parameters(p.updated(sigma=1.0))
+    ts, pos, _ = run(net, 2.6)
+    assert np.max(np.abs(pos[-120:, 0])) == pytest.approx(0.7, rel=0.01)
+    off = CpgNetwork(net.graph, p.updated(sigma=-1.0), state=[[0.7, 0.0]],
+                     rest_radius_fraction=0.0)
+    run(off, 12.0)
+    assert np.hypot(*off.state[0]) < 1e-40      # without the floor: practically gone
 
 
 def test_velocity_is_the_rhs():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ['ROS_DOMAIN_ID'] = '117'
+DOMAIN_ID = 117
 
 import rclpy  # noqa: E402
 from cpg_interfaces.msg import CpgParameters as CpgParametersMsg  # noqa: E402
@@ -27,7 +27,7 @@ RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 class Harness:
     def __init__(self, overrides=()):
         self.ctx = rclpy.context.Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
         self.node = CpgNetworkNode(context=self.ctx, parameter_overrides=list(overrides))
         self.probe = rclpy.create_node('probe', context=self.ctx)
         self.ex = SingleThreadedExecutor(context=self.ctx)
@@ -236,6 +236,12 @@ def test_lockstep_publishes_up_to_the_promised_horizon_then_waits(harness_factor
     msgs = [s.message for d in h.diags for s in d.status]
     assert any('cpg_parameters' in m and 'waited' in m for m in msgs)
     assert h.node.stats['waits'] >= 2
+    # ... and the CPG goes on with its last parameters, its time continuing.
+    n = len(h.cmds)
+    assert h.spin(2.0, lambda: len(h.cmds) > n + 50)
+    stamps = np.array([stamp_ns(c) for c in h.cmds])
+    assert np.all(np.diff(stamps) == 1_000_000)
+    assert h.node.network.parameters.frequency_hz == 6.0
 
 
 def test_lockstep_applies_a_set_at_its_stamp(harness_factory):

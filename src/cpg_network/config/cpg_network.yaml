@@ -1,0 +1,1 @@
+../../../config/cpg_network.yaml
