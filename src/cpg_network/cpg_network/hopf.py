@@ -1,4 +1,4 @@
-"""The Hopf oscillator of Dorothy and Chung, Eq. (1), with split-cycle frequency switching, Eq. (3).
+"""The Hopf oscillator of Dorothy and Chung, Eq. (1), and split-cycle frequency switching, Eq. (3).
 
 State of oscillator i: x_i = (u_i - a_i, v_i) [rad], where u_i is the joint command
 the oscillator drives (before the pattern layer) and a_i its bias. The right-hand

@@ -350,6 +350,7 @@ class CpgNetwork:
         self._a0 = a0
         self._rot_rows = np.arange(n) * 2
         self._a_matrix = None
+        self._mode_matrices = {}
         # Switching functions of Eq. (3): S (M, 2N), and which one sets each Omega_i.
         if self.split_cycle_switching == 'own':
             sw = np.zeros((n, 2 * n))
@@ -387,9 +388,13 @@ class CpgNetwork:
             if self._a_matrix is None:
                 self._a_matrix = self._with_rotation(np.full(self._n, self._omega))
             return self._a_matrix
-        up = upper[self._owner]
-        omega = np.where(up, self._omega - self._delta, self._omega + self._sigma_sc)
-        return self._with_rotation(omega)
+        key = upper.tobytes()
+        a = self._mode_matrices.get(key)
+        if a is None:
+            up = upper[self._owner]
+            omega = np.where(up, self._omega - self._delta, self._omega + self._sigma_sc)
+            a = self._mode_matrices[key] = self._with_rotation(omega)
+        return a
 
     def _with_rotation(self, omega: np.ndarray) -> np.ndarray:
         a = self._a0.copy()

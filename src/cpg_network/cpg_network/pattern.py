@@ -54,6 +54,11 @@ class Pattern:
     def waveform(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def scalar(self, theta: float) -> tuple[float, float]:
+        """`waveform` for one angle [rad] in floats; default: through `waveform`."""
+        w, dw = self.waveform(np.array([theta]))
+        return float(w[0]), float(dw[0])
+
     def to_mapping(self) -> dict:
         raise NotImplementedError
 
@@ -66,6 +71,9 @@ class IdentityPattern(Pattern):
 
     def waveform(self, theta):
         return np.cos(theta), -np.sin(theta)
+
+    def scalar(self, theta: float) -> tuple[float, float]:
+        return math.cos(theta), -math.sin(theta)
 
     def to_mapping(self):
         return {'type': 'identity'}
@@ -128,6 +136,27 @@ class SplitCyclePattern(Pattern):
         psi, dpsi = self.warp(theta)
         return np.cos(psi), -np.sin(psi) * dpsi
 
+    def scalar(self, theta: float) -> tuple[float, float]:
+        """`waveform` for one angle, in plain floats (the network's per-step path)."""
+        th = theta % TWO_PI
+        f = self.first_half_fraction
+        if not self.smooth:
+            if th < TWO_PI * f:
+                slope = 0.5 / f
+                psi = th * slope
+            else:
+                slope = 0.5 / (1.0 - f)
+                psi = math.pi + (th - TWO_PI * f) * slope
+            return math.cos(psi), -math.sin(psi) * slope
+        c = self.c
+        psi = th
+        for _ in range(30):
+            step = (psi - c * (1.0 - math.cos(psi)) - th) / (1.0 - c * math.sin(psi))
+            psi = min(max(psi - step, 0.0), TWO_PI)
+            if abs(step) < 1e-14:
+                break
+        return math.cos(psi), -math.sin(psi) / (1.0 - c * math.sin(psi))
+
     def to_mapping(self):
         return {'type': 'split_cycle', 'first_half_fraction': self.first_half_fraction,
                 'smooth': self.smooth}
@@ -164,6 +193,16 @@ class FourierPattern(Pattern):
             cs, sn_ = np.cos(n * theta), np.sin(n * theta)
             w += cn * cs + sn * sn_
             dw += n * (-cn * sn_ + sn * cs)
+        return w, dw
+
+    def scalar(self, theta: float) -> tuple[float, float]:
+        w, dw = self.cos_coeffs[0], 0.0
+        for n in range(1, max(len(self.cos_coeffs) - 1, len(self.sin_coeffs)) + 1):
+            cn = self.cos_coeffs[n] if n < len(self.cos_coeffs) else 0.0
+            sn = self.sin_coeffs[n - 1] if n - 1 < len(self.sin_coeffs) else 0.0
+            cs, si = math.cos(n * theta), math.sin(n * theta)
+            w += cn * cs + sn * si
+            dw += n * (sn * cs - cn * si)
         return w, dw
 
     def to_mapping(self):
@@ -208,13 +247,13 @@ def apply_pattern(pattern: Pattern, x: np.ndarray, xdot: np.ndarray):
     if pattern.identity:
         return float(x[0]), float(xdot[0])
     x1, v = float(x[0]), float(x[1])
+    xd1, xd2 = float(xdot[0]), float(xdot[1])
     r2 = x1 * x1 + v * v
     if r2 < 1e-24:
         return 0.0, 0.0
     r = math.sqrt(r2)
     theta = math.atan2(v, x1)
-    w, dw = pattern.waveform(np.array([theta]))
-    w, dw = float(w[0]), float(dw[0])
-    r_dot = (x1 * xdot[0] + v * xdot[1]) / r
-    r_theta_dot = (x1 * xdot[1] - v * xdot[0]) / r
+    w, dw = pattern.scalar(theta)
+    r_dot = (x1 * xd1 + v * xd2) / r
+    r_theta_dot = (x1 * xd2 - v * xd1) / r
     return r * w, r_dot * w + dw * r_theta_dot

@@ -103,7 +103,8 @@ def test_patterns_from_yaml_mapping():
                                    'delta_rad_s': DELTA},
                      'left_pitch': {'type': 'fourier', 'cos': [0, 1], 'sin': [0, 0.1]}}})
     assert isinstance(cfg.patterns['left_flap'], SplitCyclePattern)
-    assert cfg.patterns['left_flap'].first_half_fraction == pytest.approx(OMEGA / (2 * (OMEGA - DELTA)))
+    fraction = cfg.patterns['left_flap'].first_half_fraction
+    assert fraction == pytest.approx(OMEGA / (2 * (OMEGA - DELTA)))
     with pytest.raises(ValueError, match='unknown pattern type'):
         pattern_from_mapping({'type': 'square'})
     with pytest.raises(ValueError, match='unknown joints'):
@@ -125,3 +126,12 @@ def test_network_split_cycle_common_switching_keeps_period():
     b = bottoms[bottoms > tops[0]][0]
     assert b - tops[0] == pytest.approx(t_pos, rel=1e-6)
     assert np.max(np.abs(net.sync_errors())) < 1e-9
+
+
+def test_scalar_path_equals_vectorized_waveform():
+    theta = np.linspace(-7.0, 7.0, 301)
+    for pat in (IdentityPattern(), SplitCyclePattern(0.62), SplitCyclePattern(0.3, smooth=False),
+                FourierPattern((0.1, 0.7, 0.2), (0.3, -0.1))):
+        w, dw = pat.waveform(theta)
+        ws = np.array([pat.scalar(float(t)) for t in theta])
+        assert np.allclose(ws[:, 0], w, atol=1e-12) and np.allclose(ws[:, 1], dw, atol=1e-12)
