@@ -9,6 +9,9 @@ recorder:
     # Which topics: an explicit list (empty list: all), a regex they must match, a regex
     # of topics to leave out. Topics that appear later are picked up (discovery poll).
     topics: []
+    # Subscribed at start, before any publisher exists: topic=pkg/msg/Type[@qos] with qos
+    # reliable (default), best_effort or transient_local.
+    preset_topics: []
     topic_pattern: ''
     exclude_pattern: ''
     include_hidden_topics: false

@@ -16,6 +16,11 @@ Times: ``log_time`` is the receive time (system clock, ns since the epoch,
 taken in the callback); ``publish_time`` is the message's ``header.stamp``
 when the type starts with a ``std_msgs/Header`` (simulated time under
 ``use_sim_time``), else the receive time.
+
+Topics are subscribed when their first publisher appears (graph poll every
+``discovery_period_s``), with a QoS compatible with every publisher. Topics in
+``preset_topics`` (``topic=pkg/msg/Type[@qos]``) are subscribed at start, so
+that nothing a node publishes right after it starts is missed.
 """
 from __future__ import annotations
 
@@ -33,6 +38,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from cpg_bringup.recording import msgdefs
@@ -72,6 +78,7 @@ class RecorderNode(Node):
         self._include_hidden = p['include_hidden_topics']
         self._depth = p['queue_depth']
         self.drain_timeout_s = p['drain_timeout_s']
+        presets = [self._parse_preset(e.strip()) for e in p['preset_topics'] if e.strip()]
         output = p['output'] or datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         try:
             self.bag = BagWriter(output, chunk_size=p['chunk_size'],
@@ -89,7 +96,10 @@ class RecorderNode(Node):
         self.create_timer(p['status_period_s'], self._status, clock=steady)
         self.create_timer(0.1, self.bag.poll, clock=steady)
         self._last_qos_check = 0.0
+        self._unoffered = set()  # preset topics whose publishers' QoS is not known yet
         self.get_logger().info(f'recording to {self.bag.bag_dir}')
+        for preset in presets:
+            self._preset(*preset)
         self._discover()
 
     def _declare_parameters(self) -> dict:
@@ -107,6 +117,10 @@ class RecorderNode(Node):
             'output': d('output', '', 'bag directory to create (default rosbag2_<date-time>)'),
             'topics': list(d('topics', [''], 'topics to record (empty: all)',
                              ptype=ParameterType.PARAMETER_STRING_ARRAY) or []),
+            'preset_topics': list(d('preset_topics', [''],
+                                    'topics subscribed at start, before any publisher: '
+                                    'topic=pkg/msg/Type[@reliable|@best_effort|@transient_local]',
+                                    ptype=ParameterType.PARAMETER_STRING_ARRAY) or []),
             'topic_pattern': d('topic_pattern', '', 'regex a topic must match (empty: all)'),
             'exclude_pattern': d('exclude_pattern', '', 'regex of topics not to record'),
             'include_hidden_topics': d('include_hidden_topics', False,
@@ -159,13 +173,52 @@ class RecorderNode(Node):
             if topic in self._skipped or not self._wanted(topic):
                 continue
             if topic in self._subs:
-                if recheck:
+                if recheck or topic in self._unoffered:
                     self._recheck_qos(topic)
                 continue
             if len(types) != 1:
                 self._skip(topic, f'has {len(types)} types {types}; record one type per topic')
                 continue
             self._subscribe(topic, types[0])
+
+    def _parse_preset(self, entry: str):
+        """``topic=pkg/msg/Type[@qos]`` -> (topic, type, message class, QoS); ConfigError."""
+        spec, _, qos_name = entry.partition('@')
+        topic, sep, type_name = spec.partition('=')
+        if not sep or not topic or not type_name:
+            raise ConfigError(f'preset_topics entry {entry!r}: expected '
+                              f'topic=pkg/msg/Type[@reliable|@best_effort|@transient_local]')
+        topic = topic if topic.startswith('/') else '/' + topic
+        request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth)
+        if qos_name in ('', 'reliable'):
+            request.reliability = ReliabilityPolicy.RELIABLE
+        elif qos_name == 'best_effort':
+            request.reliability = ReliabilityPolicy.BEST_EFFORT
+        elif qos_name == 'transient_local':
+            request.reliability = ReliabilityPolicy.RELIABLE
+            request.durability = DurabilityPolicy.TRANSIENT_LOCAL
+        else:
+            raise ConfigError(f'preset_topics entry {entry!r}: QoS {qos_name!r}; accepted are '
+                              f'reliable, best_effort, transient_local')
+        try:
+            msg_type = _import_type(type_name)
+            msgdefs.full_definition(msgdefs.normalize_type(type_name))
+        except (ImportError, AttributeError, LookupError, ValueError) as exc:
+            raise ConfigError(f'preset_topics entry {entry!r}: type {type_name} '
+                              f'unavailable ({exc})')
+        return topic, msgdefs.normalize_type(type_name), msg_type, request
+
+    def _preset(self, topic, type_name, msg_type, request):
+        self.bag.add_topic(topic, type_name, [])
+        has_header = msgdefs.has_header(type_name)
+        sub = self.create_subscription(msg_type, topic, self._make_callback(topic, has_header),
+                                       request, raw=True)
+        self._subs[topic] = Subscribed(topic, msgdefs.normalize_type(type_name), request, sub,
+                                       has_header)
+        self._unoffered.add(topic)
+        self.get_logger().info(
+            f'recording {topic} [{type_name}] {request.reliability.short_key}/'
+            f'{request.durability.short_key} (preset)')
 
     def _skip(self, topic, why):
         self._skipped[topic] = why
@@ -194,7 +247,7 @@ class RecorderNode(Node):
 
     def _recheck_qos(self, topic: str):
         s = self._subs[topic]
-        offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+        offers = self._learn_offers(topic)
         if offers and not qos_rules.compatible(s.qos, offers):
             request = qos_rules.adapt_request_to_offers(offers, self._depth)
             self.destroy_subscription(s.sub)
@@ -206,20 +259,33 @@ class RecorderNode(Node):
                 f'{topic}: a publisher with other QoS appeared; now subscribed '
                 f'{request.reliability.short_key}/{request.durability.short_key}')
 
+    def _learn_offers(self, topic: str):
+        """The publishers' QoS of ``topic``; stored with a preset topic once known."""
+        infos = self.get_publishers_info_by_topic(topic)
+        offers = [i.qos_profile for i in infos]
+        if offers and topic in self._unoffered:
+            self._unoffered.discard(topic)
+            self.bag.set_offered(topic, qos_rules.offered_profiles(offers))
+            if not self.bag.topics[topic].type_hash:
+                self.bag.topics[topic].type_hash = _hash_of(infos)
+        return offers
+
     def _make_callback(self, topic: str, has_header: bool):
         write = self.bag.write
         unpack = struct.unpack_from
+        unoffered = self._unoffered
 
         def callback(data):
             # EventsExecutor raises SystemError for (msg, message_info) callbacks in these
             # wheels, so the receive time is taken here (system clock, ns).
             recv = time.time_ns()
-            pub = 0
             if has_header and len(data) >= 12:
                 sec, nsec = unpack('<iI' if data[1] == 1 else '>iI', data, 4)
-                pub = sec * 1_000_000_000 + nsec
-            if pub <= 0:
+                pub = max(0, sec * 1_000_000_000 + nsec)
+            else:
                 pub = recv
+            if topic in unoffered:  # a preset topic's first message: store its publishers' QoS
+                self._learn_offers(topic)
             write(topic, data, recv, pub)
             self.received += 1
 

@@ -262,13 +262,45 @@ def test_misconfiguration_is_one_line(tmp_path):
     env = ros_env(217)
     for param, expect in ((f'output:={tmp_path / "busy"}', 'exists and is not empty'),
                           ("topic_pattern:='(['", 'not a valid regex'),
-                          ('compression:=brotli', 'accepted are zstd, lz4, none')):
+                          ('compression:=brotli', 'accepted are zstd, lz4, none'),
+                          ('preset_topics:=[/x=foo/msg/Bar]', 'type foo/msg/Bar unavailable'),
+                          ('preset_topics:=[/x]', 'expected topic=pkg/msg/Type')):
         out = tmp_path / 'o'
         argv = [str(exe), '--ros-args', '-p', param]
         if not param.startswith('output'):
             argv += ['-p', f'output:={out}_{len(param)}']
+            assert not Path(f'{out}_{len(param)}').exists() or param.startswith('compression')
         r = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=30)
         assert r.returncode == 2, (r.stdout, r.stderr)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and lines[0].startswith('recorder_node: error:'), r.stderr
         assert expect in lines[0]
+
+
+def test_preset_topics_are_subscribed_before_any_publisher(tmp_path):
+    bag = tmp_path / 'preset'
+    domain = 218
+    rec = start_recorder(bag, domain, 'preset_topics:=[/joint_commands=sensor_msgs/msg/'
+                         'JointState, /odom=nav_msgs/msg/Odometry@best_effort, '
+                         'flight_mode=std_msgs/msg/String@transient_local]')
+    try:
+        with GraphProbe(env=ros_env(domain)) as g:  # subscribed although nobody publishes
+            for topic in ('/joint_commands', '/odom', '/flight_mode'):
+                g.wait_for_subscription(topic, node='recorder', timeout=10)
+        publish(domain, tmp_path / 'sent.json', '--count', '100', '--rate', '500',
+                '--only', 'joint_commands', 'odom')
+    finally:
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(20) == 0
+    counts = json.loads((bag / 'counts.json').read_text())['topics']
+    assert {t: counts[t]['count'] for t in ('/joint_commands', '/odom', '/flight_mode')} == {
+        '/joint_commands': 100, '/odom': 100, '/flight_mode': 2}
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    offered = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+               for t in meta['topics_with_message_count']}
+    assert offered['/odom'][0]['reliability'] == 'best_effort'  # learnt from the publisher
+    from mcap.reader import make_reader
+    with open(bag / 'preset_0.mcap', 'rb') as f:
+        channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
+    assert yaml.safe_load(channels['/odom'].metadata['offered_qos_profiles'])[0][
+        'reliability'] == 'best_effort'

@@ -115,7 +115,7 @@ class BagWriter:
         writer.start(profile='ros2', library=LIBRARY)
         self._file = _OpenFile(stream=stream, writer=writer)
         self.files.append(_FileInfo(path=rel))
-        for info in self.topics.values():
+        for info in self.topics.values():  # a split file holds every channel known so far
             self._register(info)
         self._file.writer.flush()  # header, schemas and channels reach the OS at once
         self._file.stream.flush()
@@ -143,7 +143,11 @@ class BagWriter:
     # -- public --------------------------------------------------------------------------
     def add_topic(self, topic: str, type_name: str, offered: List[dict],
                   type_hash: str = '') -> None:
-        """Declare a topic (its schema text must be found, else DefinitionNotFound)."""
+        """Declare a topic (its schema text must be found, else DefinitionNotFound).
+
+        Its MCAP channel is written with the first message (or at the next split), so
+        ``set_offered`` may still change the QoS profiles stored with it until then.
+        """
         if topic in self.topics:
             return
         type_name = msgdefs.normalize_type(type_name)
@@ -152,7 +156,10 @@ class BagWriter:
                          type_hash or msgdefs.type_hash(type_name))
         self.topics[topic] = info
         self._sequence[topic] = 0
-        self._register(info)
+
+    def set_offered(self, topic: str, offered: List[dict]) -> None:
+        """The publishers' QoS profiles of ``topic`` (metadata.yaml; channels not yet written)."""
+        self.topics[topic].offered = list(offered)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one serialized message of a declared topic."""
@@ -164,6 +171,8 @@ class BagWriter:
                     and log_time_ns - fi.start_ns >= self._max_bag_duration_ns)):
             self.split()
             fi = self.files[-1]
+        if topic not in self._file.channels:
+            self._register(info)
         seq = self._sequence[topic] = self._sequence[topic] + 1
         self._file.writer.add_message(self._file.channels[topic], log_time=log_time_ns,
                                       data=data, publish_time=publish_time_ns,
