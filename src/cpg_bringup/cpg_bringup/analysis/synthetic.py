@@ -91,7 +91,7 @@ def synthetic_flight(duration_s: float = 8.0, dt_s: float = 0.002, flap_hz: floa
         t=t, position_ned=pos, velocity_body=v_b, euler=euler, rates_body=rates,
         joint_t=t.copy(), joint_names=JOINTS, joint_position=jp, joint_velocity=jv,
         cpg_t=cpg_t, sync_edges=edges, sync_errors=sync, param_t=param_t,
-        frequency_hz=np.full(len(param_t), flap_hz), sigma=np.zeros(len(param_t)),
+        frequency_hz=np.full(len(param_t), flap_hz), sigma=np.ones(len(param_t)),
         delta32=np.full(len(param_t), math.pi / 2), asym_delta=0.1 * sp,
         lead_lag_diff=np.full(len(param_t), 0.2),
         wrench_t=t.copy(), aero_force_body=np.column_stack([0.1 * np.sin(wb), 0 * t,
