@@ -1,0 +1,32 @@
+# flight_sim_node parameters (cpg_flight_sim). The vehicle itself (mass, wings,
+# aerodynamics, joint limits, default initial state) is in config/vehicle.yaml.
+flight_sim:
+  ros__parameters:
+    vehicle_config: ''              # '' = config/vehicle.yaml (repository, else installed share)
+    step_s: 0.001                   # RK4 step h [s]; must divide the CPG command period
+    pacing: lockstep                # lockstep (deterministic) | realtime (wall clock)
+    real_time_factor: 1.0           # realtime pacing only
+    odom_rate_hz: 100.0             # simulated-time publish rates; 1000/n Hz at h = 1 ms; 0 = off
+    imu_rate_hz: 100.0
+    wrench_rate_hz: 100.0
+    wingtips_rate_hz: 100.0
+    clock_rate_hz: 1000.0
+    diagnostics_period_s: 1.0       # wall clock
+    input_timeout_s: 2.0            # lockstep: report a missing joint_commands producer after this
+    lockstep_on_timeout: wait       # wait | continue (with the held command)
+    command_timeout_s: 0.1          # realtime watchdog (wall clock)
+    safe_joint_positions_deg: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # wings spread, level: glide
+    actuator_enabled: false         # servo model: first-order lag + rate limit
+    actuator_bandwidth_rad_s: 200.0
+    actuator_rate_limit_rad_s: 60.0
+    imu_gyro_noise_std_rad_s: 0.0
+    imu_accel_noise_std_m_s2: 0.0
+    noise_seed: 0
+    initial_position_ned_m: [0.0, 0.0, -50.0]   # NED: z = -50 m is 50 m up
+    initial_velocity_body_m_s: [5.0, 0.0, 0.0]  # body FRD
+    initial_euler_deg: [0.0, 0.0, 0.0]          # roll, pitch, yaw (aerospace ZYX)
+    initial_omega_body_rad_s: [0.0, 0.0, 0.0]
+    hold_attitude: false
+    world_frame_id: odom
+    body_frame_id: base_link
+    max_steps_per_callback: 2000

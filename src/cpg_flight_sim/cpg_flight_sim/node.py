@@ -1,0 +1,752 @@
+"""`flight_sim_node`: the vehicle simulator as a ROS 2 node (a hardware-in-the-loop stand-in).
+
+Thin: it declares the parameters, converts messages at the edge (NED/FRD inside, ENU/FLU
+on every topic, REP-103/REP-147), keeps time and publishes; the physics is
+:class:`cpg_flight_sim.simulator.Simulator`.
+
+Topics (relative names):
+
+* sub ``joint_commands`` (sensor_msgs/JointState, reliable, depth 1000): position [rad]
+  and velocity [rad/s] by joint name (docs/architecture.md), ``header.stamp`` = the
+  simulated time they apply from. Refused whole (counted on /diagnostics by reason):
+  missing or unknown or duplicate names, position/velocity lengths not matching the
+  names, NaN/inf, stamps going backwards. Angles beyond the joint limits are clamped
+  (as a saturating servo) and counted. An empty velocity array means zero velocity.
+* pub ``odom`` (nav_msgs/Odometry): pose of ``base_link`` (FLU) in ``odom`` (ENU), twist
+  in ``base_link`` (FLU). ``imu`` (sensor_msgs/Imu, frame ``base_link``): orientation,
+  body rate, specific force (reads +9.81 m/s^2 up at rest). ``aero_wrench``
+  (geometry_msgs/WrenchStamped, ``base_link``): total aerodynamic force and moment about
+  the c.g. ``wingtips`` (geometry_msgs/PoseArray, ``base_link``): poses[0] right tip,
+  poses[1] left tip (orientation identity); ``wingtips_world`` the same in ``odom``.
+  All reliable depth 100 (so best-effort and reliable subscribers both match).
+* pub ``/clock`` (rosgraph_msgs/Clock, best-effort depth 1 as rclpy's TimeSource
+  subscribes), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
+* service ``~/reset`` (std_srvs/Trigger): back to the initial state at t = 0.
+
+Pacing (``pacing``):
+
+* ``lockstep`` (docs/architecture.md): at time t the node publishes what is due at t, and
+  integrates [t, t + h] only once it holds a command stamped >= t, using the latest one
+  stamped <= t (before the first command: the safe state). Before it waits it publishes
+  ``odom``, ``imu`` and ``/clock`` for t. A wait longer than ``input_timeout_s`` (wall
+  clock) is logged and reported on /diagnostics naming ``joint_commands``; with
+  ``lockstep_on_timeout: continue`` it then runs on with the held command.
+* ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
+  command; if none arrived for ``command_timeout_s`` (wall) the wings go to
+  ``safe_joint_positions_deg`` (watchdog, reported on /diagnostics).
+
+A terminal event (ground hit, divergence) stops the integration, is logged and reported
+as ERROR on /diagnostics; ``~/reset`` starts again. Invalid parameters are refused by the
+on-set callback with the reason; changes to the vehicle, step, actuator, noise or initial
+state rebuild the simulator and reset it to t = 0.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import math
+import time
+from typing import Optional
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose, PoseArray, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import Trigger
+
+from . import frames
+from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
+                     load_vehicle_config, VehicleConfig)
+from .simulator import ImuNoise, Simulator
+
+NODE_NAME = 'flight_sim'
+COMMAND_TOPIC = 'joint_commands'
+
+PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock')
+REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
+           'actuator_rate_limit_rad_s', 'imu_gyro_noise_std_rad_s', 'imu_accel_noise_std_m_s2',
+           'noise_seed', 'initial_position_ned_m', 'initial_velocity_body_m_s',
+           'initial_euler_deg', 'initial_omega_body_rad_s', 'hold_attitude'}
+READ_ONLY = {'pacing'}
+
+
+def _float_desc(text, lo, hi, read_only=False):
+    return ParameterDescriptor(description=text, read_only=read_only, floating_point_range=[
+        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
+
+
+def _int_desc(text, lo, hi):
+    return ParameterDescriptor(description=text, integer_range=[
+        IntegerRange(from_value=int(lo), to_value=int(hi), step=1)])
+
+
+def _desc(text, read_only=False, ptype=None):
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if ptype is not None:
+        d.type = ptype
+    return d
+
+
+def stamp_to_ns(stamp) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> TimeMsg:
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return TimeMsg(sec=sec, nanosec=nsec)
+
+
+def state_to_ros(x):
+    """Simulator state (13,) NED/FRD -> (position ENU, quaternion FLU->ENU (x,y,z,w),
+    velocity FLU, angular rate FLU). The one place the node converts the state."""
+    return (frames.ned_to_enu(x[0:3]), frames.quat_ned_frd_to_enu_flu(x[6:10]),
+            frames.frd_to_flu(x[3:6]), frames.frd_to_flu(x[10:13]))
+
+
+def ros_to_state(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
+    """Inverse of :func:`state_to_ros` (for tests and consumers that want NED/FRD back)."""
+    x = np.empty(13)
+    x[0:3] = frames.enu_to_ned(p_enu)
+    x[3:6] = frames.flu_to_frd(v_flu)
+    x[6:10] = frames.quat_enu_flu_to_ned_frd(q_enu_flu)
+    x[10:13] = frames.flu_to_frd(w_flu)
+    return x
+
+
+class _Command:
+    __slots__ = ('stamp_ns', 'pos', 'vel')
+
+    def __init__(self, stamp_ns, pos, vel):
+        self.stamp_ns = stamp_ns
+        self.pos = pos
+        self.vel = vel
+
+
+class FlightSimNode(Node):
+    """The simulator node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self._declare()
+        self._counts = {k: 0 for k in ('accepted', 'missing_name', 'unknown_name',
+                                       'duplicate_name', 'length_mismatch', 'non_finite',
+                                       'stamp_backwards', 'clamped_angles', 'watchdog_trips',
+                                       'lockstep_timeouts', 'realtime_overruns')}
+        self._sim: Optional[Simulator] = None
+        self._vehicle: Optional[VehicleConfig] = None
+        self._apply_all()
+        self._build_sim(self._read_params())
+
+        reliable_cmd = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                  reliability=ReliabilityPolicy.RELIABLE)
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                               reliability=ReliabilityPolicy.RELIABLE)
+        clock_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                               reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._pub_odom = self.create_publisher(Odometry, 'odom', state_qos)
+        self._pub_imu = self.create_publisher(Imu, 'imu', state_qos)
+        self._pub_wrench = self.create_publisher(WrenchStamped, 'aero_wrench', state_qos)
+        self._pub_tips = self.create_publisher(PoseArray, 'wingtips', state_qos)
+        self._pub_tips_w = self.create_publisher(PoseArray, 'wingtips_world', state_qos)
+        self._pub_clock = self.create_publisher(ClockMsg, '/clock', clock_qos)
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
+                                             reliable_cmd)
+        self._srv = self.create_service(Trigger, '~/reset', self._on_reset)
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_timer = None
+        self._make_diag_timer()
+        self._tick_timer = self.create_timer(0.002, self._on_tick, clock=self._wall)
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._on_post_set)
+        self.get_logger().info(
+            f'flight_sim ready: pacing {self.pacing}, step {self._h_ns * 1e-9:g} s, '
+            f'{self._sim.config.vehicle.wing.n_elements} elements per wing, '
+            f'{"two-segment" if self._two else "one-segment"} wings, compiled backend '
+            f'{self._sim.backend}')
+
+    # ------------------------------------------------------------ parameters
+    def _declare(self):
+        self._my_names = []
+
+        def d(name, value, descriptor):
+            self._my_names.append(name)
+            return self.declare_parameter(name, value, descriptor)
+        d('vehicle_config', '', _desc(
+            "vehicle YAML (config/vehicle.yaml layout); '' = the repository's/installed "
+            'config/vehicle.yaml'))
+        path = self.get_parameter('vehicle_config').value
+        try:
+            cfg = load_vehicle_config(path or None)
+        except ValueError as exc:
+            raise ValueError(f'vehicle_config: {exc}') from None
+        init = cfg.initial_state
+        d('step_s', float(cfg.sim.step_s), _float_desc(
+            'RK4 step h [s]; a whole number of nanoseconds; must divide every publish period '
+            'and the command period (default: vehicle config sim.step_s)', 1e-5, 0.01))
+        d('pacing', 'lockstep', _desc("'lockstep' (deterministic) or 'realtime' (wall clock "
+                                      'x real_time_factor)', read_only=True))
+        d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
+                                               0.01, 100.0))
+        for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
+                                                                       'imu'),
+                                    ('wrench_rate_hz', 100.0, 'aero_wrench'),
+                                    ('wingtips_rate_hz', 100.0, 'wingtips, wingtips_world'),
+                                    ('clock_rate_hz', 1000.0, '/clock')):
+            d(name, default, _float_desc(
+                f'publish rate of {what} in simulated time [Hz]; 0 = off; 1/(rate h) must be '
+                'a whole number', 0.0, 1e5))
+        d('diagnostics_period_s', 1.0, _float_desc('period of /diagnostics (wall clock) [s]',
+                                                   0.05, 60.0))
+        d('input_timeout_s', 2.0, _float_desc(
+            'lockstep: wall-clock wait for joint_commands before it is reported [s]',
+            0.01, 3600.0))
+        d('lockstep_on_timeout', 'wait', _desc(
+            "lockstep, after input_timeout_s: 'wait' (stay deterministic) or 'continue' "
+            '(run on with the held command at the wall clock rate)'))
+        d('command_timeout_s', 0.1, _float_desc(
+            'realtime watchdog: commands older than this (wall) put the wings in the safe '
+            'state [s]', 0.001, 60.0))
+        d('safe_joint_positions_deg', [0.0] * 6, _desc(
+            'safe wing state (6 or 8 joint angles, architecture order) [deg]: watchdog '
+            'target and the command before the first one'))
+        d('actuator_enabled', bool(cfg.actuator.enabled), _desc(
+            'servo model (first-order lag + rate limit) between command and joint'))
+        d('actuator_bandwidth_rad_s', float(cfg.actuator.bandwidth_rad_s), _float_desc(
+            'servo model bandwidth [rad/s]', 0.1, 1e5))
+        d('actuator_rate_limit_rad_s', float(cfg.actuator.rate_limit_rad_s), _float_desc(
+            'servo model rate limit [rad/s]', 0.01, 1e5))
+        d('imu_gyro_noise_std_rad_s', 0.0, _float_desc('IMU rate noise std [rad/s]', 0.0, 10.0))
+        d('imu_accel_noise_std_m_s2', 0.0, _float_desc('IMU specific-force noise std [m/s^2]',
+                                                       0.0, 100.0))
+        d('noise_seed', 0, _int_desc('seed of the IMU noise generator', 0, 2 ** 31 - 1))
+        arr = None
+        d('initial_position_ned_m', list(init.position_ned_m), _desc(
+            'initial c.g. position, world NED [m] (default: vehicle config)', ptype=arr))
+        d('initial_velocity_body_m_s', list(init.velocity_body_m_s), _desc(
+            'initial velocity, body FRD [m/s]', ptype=arr))
+        d('initial_euler_deg', [math.degrees(a) for a in init.euler_rad], _desc(
+            'initial roll, pitch, yaw (aerospace ZYX, NED) [deg]', ptype=arr))
+        d('initial_omega_body_rad_s', list(init.omega_body_rad_s), _desc(
+            'initial body rate, FRD [rad/s]', ptype=arr))
+        d('hold_attitude', False, _desc('freeze the attitude (forces-only runs)'))
+        d('world_frame_id', 'odom', _desc('frame_id of the world (ENU)'))
+        d('body_frame_id', 'base_link', _desc('frame_id of the body (FLU)'))
+        d('max_steps_per_callback', 2000, _int_desc(
+            'lockstep/realtime: most steps integrated in one callback', 1, 1000000))
+
+    def _read_params(self, overrides=None):
+        vals = {n: self.get_parameter(n).value for n in self._my_names}
+        if overrides:
+            vals.update(overrides)
+        return vals
+
+    def _check(self, vals) -> Optional[str]:
+        """Reason the parameter set is unacceptable, or None."""
+        try:
+            cfg = load_vehicle_config(vals['vehicle_config'] or None)
+        except ValueError as exc:
+            return f'vehicle_config: {exc}'
+        h = float(vals['step_s'])
+        h_ns = round(h * 1e9)
+        if abs(h_ns - h * 1e9) > 1e-3 or h_ns <= 0:
+            return f'step_s = {h} must be a whole number of nanoseconds'
+        for s in PUB_STREAMS:
+            rate = float(vals[f'{s}_rate_hz'])
+            if rate == 0.0:
+                continue
+            n = 1.0 / (rate * h)
+            if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6:
+                return (f'{s}_rate_hz = {rate:g}: the step rate {1 / h:g} Hz must be a whole '
+                        f'multiple of it (accepted: {1 / h:g} / n Hz, or 0 = off)')
+        if vals['pacing'] not in ('lockstep', 'realtime'):
+            return f"pacing = {vals['pacing']!r}: accepted 'lockstep' or 'realtime'"
+        if vals['lockstep_on_timeout'] not in ('wait', 'continue'):
+            return (f"lockstep_on_timeout = {vals['lockstep_on_timeout']!r}: accepted 'wait' "
+                    "or 'continue'")
+        safe = list(vals['safe_joint_positions_deg'])
+        n_j = 8 if cfg.vehicle.wing.two_segment else 6
+        if len(safe) not in (6, n_j) or not all(math.isfinite(v) for v in safe):
+            return (f'safe_joint_positions_deg must be {n_j} finite angles (or 6 with the fold '
+                    f'joints at 0), got {safe}')
+        for n in ('initial_position_ned_m', 'initial_velocity_body_m_s', 'initial_euler_deg',
+                  'initial_omega_body_rad_s'):
+            v = list(vals[n])
+            if len(v) != 3 or not all(math.isfinite(a) for a in v):
+                return f'{n} must be 3 finite numbers, got {v}'
+        try:
+            ActuatorParams(enabled=bool(vals['actuator_enabled']),
+                           bandwidth_rad_s=vals['actuator_bandwidth_rad_s'],
+                           rate_limit_rad_s=vals['actuator_rate_limit_rad_s'])
+            init = self._initial_from(vals)
+            alt = -init.position_ned_m[2]
+            if alt < cfg.sim.ground_altitude_m:
+                return (f'initial_position_ned_m: altitude {alt:g} m is below the ground '
+                        f'floor {cfg.sim.ground_altitude_m:g} m (NED z is down: use z < 0)')
+        except ValueError as exc:
+            return str(exc)
+        for f in ('world_frame_id', 'body_frame_id'):
+            if not vals[f]:
+                return f'{f} must not be empty'
+        return None
+
+    @staticmethod
+    def _initial_from(vals) -> InitialState:
+        return InitialState(position_ned_m=tuple(vals['initial_position_ned_m']),
+                            velocity_body_m_s=tuple(vals['initial_velocity_body_m_s']),
+                            euler_rad=tuple(math.radians(a) for a in vals['initial_euler_deg']),
+                            omega_body_rad_s=tuple(vals['initial_omega_body_rad_s']))
+
+    def _on_set(self, params):
+        mine = {p.name: p.value for p in params if p.name in self._my_names}
+        if not mine:
+            return SetParametersResult(successful=True)
+        for n in mine:
+            if n in READ_ONLY:
+                return SetParametersResult(successful=False,
+                                           reason=f'{n} is read-only (set it at start-up)')
+        reason = self._check(self._read_params(mine))
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _on_post_set(self, params):
+        names = {p.name for p in params}
+        self._apply_all()
+        if names & REBUILD:
+            self._build_sim(self._read_params())
+            self.get_logger().info(f'rebuilt the simulator for {sorted(names & REBUILD)}; '
+                                   'reset to t = 0')
+        if 'diagnostics_period_s' in names:
+            self._make_diag_timer()
+
+    def _apply_all(self):
+        vals = self._read_params()
+        reason = self._check(vals)
+        if reason is not None:
+            raise ValueError(reason)
+        self.pacing = vals['pacing']
+        self._rtf = float(vals['real_time_factor'])
+        self._input_timeout = float(vals['input_timeout_s'])
+        self._on_timeout = vals['lockstep_on_timeout']
+        self._cmd_timeout = float(vals['command_timeout_s'])
+        self._max_steps = int(vals['max_steps_per_callback'])
+        self._world_frame = vals['world_frame_id']
+        self._body_frame = vals['body_frame_id']
+        self._diag_period = float(vals['diagnostics_period_s'])
+        h = float(vals['step_s'])
+        self._every = {}
+        for s in PUB_STREAMS:
+            rate = float(vals[f'{s}_rate_hz'])
+            self._every[s] = 0 if rate == 0.0 else int(round(1.0 / (rate * h)))
+        safe = np.radians(np.asarray(vals['safe_joint_positions_deg'], dtype=float))
+        self._safe = np.concatenate([safe, np.zeros(8 - safe.shape[0])])
+
+    def _build_sim(self, vals):
+        cfg = load_vehicle_config(vals['vehicle_config'] or None)
+        act = ActuatorParams(enabled=bool(vals['actuator_enabled']),
+                             bandwidth_rad_s=vals['actuator_bandwidth_rad_s'],
+                             rate_limit_rad_s=vals['actuator_rate_limit_rad_s'])
+        cfg = cfg.replace(actuator=act, initial_state=self._initial_from(vals))
+        h = float(vals['step_s'])
+        self._h_ns = int(round(h * 1e9))
+        noise = ImuNoise(float(vals['imu_gyro_noise_std_rad_s']),
+                         float(vals['imu_accel_noise_std_m_s2']))
+        self._sim = Simulator(cfg, step_s=self._h_ns * 1e-9, hold_attitude=bool(
+            vals['hold_attitude']), imu_noise=noise,
+            rng=np.random.default_rng(int(vals['noise_seed'])))
+        self._two = cfg.vehicle.wing.two_segment
+        self._names = JOINT_NAMES_TWO_SEGMENT if self._two else JOINT_NAMES
+        self._index = {n: i for i, n in enumerate(self._names)}
+        self._lo, self._hi = cfg.joints.arrays()
+        self._reset_run()
+
+    def _reset_run(self):
+        self._sim.reset()
+        self._cmds = deque()
+        self._last_stamp_ns = None
+        self._applied = None
+        self._published = {s: -1 for s in PUB_STREAMS}
+        self._wait_since = None
+        self._wait_reported = False
+        self._waited_s = 0.0
+        self._event_logged = False
+        self._wall0 = time.monotonic()
+        self._k_wall0 = 0
+        self._last_cmd_wall = None
+        self._watchdog = False
+        self._stats_wall = time.monotonic()
+        self._stats_k = 0
+        self._rtf_measured = 0.0
+
+    def _make_diag_timer(self):
+        if self._diag_timer is not None:
+            self.destroy_timer(self._diag_timer)
+        self._diag_timer = self.create_timer(self._diag_period, self._publish_diagnostics,
+                                             clock=self._wall)
+
+    # ------------------------------------------------------------ commands
+    def _on_command(self, msg: JointState):
+        cmd = self._parse(msg)
+        if cmd is not None:
+            self._counts['accepted'] += 1
+            self._last_cmd_wall = time.monotonic()
+            if self.pacing == 'realtime':
+                self._cmds.clear()
+                self._cmds.append(cmd)
+            elif self._cmds and self._cmds[-1].stamp_ns == cmd.stamp_ns:
+                self._cmds[-1] = cmd              # same stamp: the newer one wins
+            else:
+                self._cmds.append(cmd)
+            if self.pacing == 'lockstep':
+                self._pump_lockstep()
+
+    def _parse(self, msg: JointState) -> Optional[_Command]:
+        names = list(msg.name)
+        n = len(names)
+        if len(set(names)) != n:
+            self._counts['duplicate_name'] += 1
+            return None
+        unknown = [x for x in names if x not in self._index]
+        if unknown:
+            self._counts['unknown_name'] += 1
+            return None
+        if n != len(self._names):
+            self._counts['missing_name'] += 1
+            return None
+        if len(msg.position) != n or len(msg.velocity) not in (0, n):
+            self._counts['length_mismatch'] += 1
+            return None
+        pos = np.zeros(8)
+        vel = np.zeros(8)
+        idx = [self._index[x] for x in names]
+        p = np.asarray(msg.position, dtype=float)
+        v = np.asarray(msg.velocity, dtype=float) if len(msg.velocity) else np.zeros(n)
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            self._counts['non_finite'] += 1
+            return None
+        pos[idx] = p
+        vel[idx] = v
+        stamp = stamp_to_ns(msg.header.stamp)
+        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
+            self._counts['stamp_backwards'] += 1
+            return None
+        clamped = np.clip(pos, self._lo, self._hi)
+        nc = int(np.count_nonzero(clamped != pos))
+        if nc:
+            self._counts['clamped_angles'] += nc
+        self._last_stamp_ns = stamp
+        return _Command(stamp, clamped, vel)
+
+    # ------------------------------------------------------------ lockstep
+    def _steps_to_next_publish(self, k: int) -> int:
+        n = None
+        for s, every in self._every.items():
+            if every > 0:
+                m = every - (k % every)
+                n = m if n is None else min(n, m)
+        return self._max_steps if n is None else n
+
+    def _apply(self, cmd: Optional[_Command]):
+        if cmd is self._applied and cmd is not None:
+            return
+        if cmd is None:
+            if self._applied == 'safe':
+                return
+            self._sim.set_command(self._safe, np.zeros(8), stamp=0.0)
+            self._applied = 'safe'
+            return
+        self._sim.set_command(cmd.pos, cmd.vel, stamp=cmd.stamp_ns * 1e-9)
+        self._applied = cmd
+
+    def _pump_lockstep(self, force_continue=False):
+        sim = self._sim
+        budget = self._max_steps
+        while budget > 0 and not sim.terminated:
+            k = sim.k
+            t_ns = k * self._h_ns
+            self._publish_due(k)
+            cmds = self._cmds
+            while len(cmds) > 1 and cmds[1].stamp_ns <= t_ns:
+                cmds.popleft()
+            if not cmds or cmds[-1].stamp_ns < t_ns:
+                if not force_continue:
+                    self._publish_state_before_wait(k)
+                    if self._wait_since is None:
+                        self._wait_since = time.monotonic()
+                    return
+                n = min(budget, self._steps_to_next_publish(k))
+                cur = cmds[0] if cmds and cmds[0].stamp_ns <= t_ns else None
+            else:
+                self._wait_since = None
+                self._wait_reported = False
+                cur = cmds[0] if cmds[0].stamp_ns <= t_ns else None
+                nxt = (cmds[1].stamp_ns if len(cmds) > 1 else
+                       (cmds[0].stamp_ns if cur is None else None))
+                last = cmds[-1].stamp_ns
+                n = min(budget, self._steps_to_next_publish(k), (last - t_ns) // self._h_ns + 1)
+                if nxt is not None:
+                    n = min(n, -(-(nxt - t_ns) // self._h_ns))
+                n = max(1, int(n))
+            self._apply(cur)
+            ev = sim.advance(n)
+            budget -= n
+            if ev is not None:
+                self._on_event()
+                return
+
+    def _publish_state_before_wait(self, k):
+        for s in ('odom', 'imu', 'clock'):
+            if self._published[s] != k:
+                self._publish(s, k)
+
+    def _on_tick(self):
+        """Wall timer: lockstep wait reports / timeout; realtime stepping."""
+        if self._sim.terminated:
+            if not self._event_logged:
+                self._on_event()
+            return
+        now = time.monotonic()
+        if self.pacing == 'lockstep':
+            if self._wait_since is None:
+                self._pump_lockstep()          # start-up, and what a budget left over
+            if self._wait_since is not None:
+                waited = now - self._wait_since
+                self._waited_s = waited
+                if waited > self._input_timeout:
+                    if not self._wait_reported:
+                        self._counts['lockstep_timeouts'] += 1
+                        self.get_logger().warning(
+                            f'lockstep: waited {waited:.2f} s (wall) for {COMMAND_TOPIC} '
+                            f'stamped >= t = {self._sim.t:.4f} s (from the producer of '
+                            f'{self._sub.topic_name}); '
+                            + ('running on with the held command' if self._on_timeout ==
+                               'continue' else 'still waiting'))
+                        self._wait_reported = True
+                        self._publish_diagnostics()
+                    if self._on_timeout == 'continue':
+                        self._run_realtime(now, force=True)
+            else:
+                self._k_wall0, self._wall0 = self._sim.k, now
+        else:
+            self._run_realtime(now)
+        self._update_rtf(now)
+
+    def _run_realtime(self, now, force=False):
+        sim = self._sim
+        target = self._k_wall0 + int((now - self._wall0) * self._rtf / (self._h_ns * 1e-9))
+        if target - sim.k > 10 * self._max_steps:   # too far behind: skip ahead in time base
+            self._counts['realtime_overruns'] += 1
+            self._k_wall0, self._wall0 = sim.k, now
+            target = sim.k
+        stale = (self._last_cmd_wall is None or now - self._last_cmd_wall > self._cmd_timeout)
+        if stale and not self._watchdog and self.pacing == 'realtime' \
+                and self._last_cmd_wall is not None:
+            self._counts['watchdog_trips'] += 1
+            self.get_logger().warning(
+                f'watchdog: no {COMMAND_TOPIC} for {self._cmd_timeout:g} s (wall); wings to the '
+                'safe state')
+        self._watchdog = stale and self.pacing == 'realtime'
+        while sim.k < target and not sim.terminated:
+            k = sim.k
+            self._publish_due(k)
+            if self._watchdog or not self._cmds:
+                if self._applied != 'safe':
+                    sim.set_command(self._safe, np.zeros(8))
+                    self._applied = 'safe'
+            else:
+                cmd = self._cmds[-1]
+                if cmd is not self._applied:
+                    t_ns = k * self._h_ns
+                    # a stamp far from the simulator's time: apply from now, no extrapolation
+                    stamp = cmd.stamp_ns if abs(cmd.stamp_ns - t_ns) <= self._cmd_timeout * 1e9 \
+                        else t_ns
+                    sim.set_command(cmd.pos, cmd.vel, stamp=stamp * 1e-9)
+                    self._applied = cmd
+            n = min(target - k, self._steps_to_next_publish(k), self._max_steps)
+            if sim.advance(n) is not None:
+                self._on_event()
+                return
+        if not sim.terminated:
+            self._publish_due(sim.k)
+
+    def _update_rtf(self, now):
+        dt = now - self._stats_wall
+        if dt >= 1.0:
+            self._rtf_measured = (self._sim.k - self._stats_k) * self._h_ns * 1e-9 / dt
+            self._stats_wall, self._stats_k = now, self._sim.k
+
+    def _on_event(self):
+        ev = self._sim.event
+        if ev is not None and not self._event_logged:
+            self._event_logged = True
+            self.get_logger().error(f'simulation ended: {ev.message}; call ~/reset to restart')
+            for s in ('odom', 'imu', 'clock'):
+                if self._published[s] != self._sim.k:
+                    self._publish(s, self._sim.k)
+            self._publish_diagnostics()
+
+    # ------------------------------------------------------------ publishing
+    def _publish_due(self, k):
+        for s, every in self._every.items():
+            if every > 0 and k % every == 0 and self._published[s] != k:
+                self._publish(s, k)
+
+    def _publish(self, stream, k):
+        self._published[stream] = k
+        sim = self._sim
+        stamp = ns_to_stamp(k * self._h_ns)
+        if stream == 'clock':
+            self._pub_clock.publish(ClockMsg(clock=stamp))
+            return
+        if stream == 'odom':
+            p, q, v, w = state_to_ros(sim._x)
+            m = Odometry()
+            m.header.stamp = stamp
+            m.header.frame_id = self._world_frame
+            m.child_frame_id = self._body_frame
+            pp, oo = m.pose.pose.position, m.pose.pose.orientation
+            pp.x, pp.y, pp.z = float(p[0]), float(p[1]), float(p[2])
+            oo.x, oo.y, oo.z, oo.w = (float(a) for a in q)
+            tl, ta = m.twist.twist.linear, m.twist.twist.angular
+            tl.x, tl.y, tl.z = (float(a) for a in v)
+            ta.x, ta.y, ta.z = (float(a) for a in w)
+            self._pub_odom.publish(m)
+        elif stream == 'imu':
+            r = sim.imu()
+            m = Imu()
+            m.header.stamp = stamp
+            m.header.frame_id = self._body_frame
+            q = frames.quat_ned_frd_to_enu_flu(r.orientation)
+            m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = (
+                float(a) for a in q)
+            w = frames.frd_to_flu(r.angular_velocity)
+            f = frames.frd_to_flu(r.specific_force)
+            m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (
+                float(a) for a in w)
+            m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = (
+                float(a) for a in f)
+            gs = sim.imu_noise.gyro_std_rad_s ** 2
+            as_ = sim.imu_noise.accel_std_m_s2 ** 2
+            m.angular_velocity_covariance[0] = m.angular_velocity_covariance[4] = \
+                m.angular_velocity_covariance[8] = gs
+            m.linear_acceleration_covariance[0] = m.linear_acceleration_covariance[4] = \
+                m.linear_acceleration_covariance[8] = as_
+            self._pub_imu.publish(m)
+        elif stream == 'wrench':
+            F, M = sim.aero_wrench()
+            F, M = frames.frd_to_flu(F), frames.frd_to_flu(M)
+            m = WrenchStamped()
+            m.header.stamp = stamp
+            m.header.frame_id = self._body_frame
+            m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = (float(a) for a in F)
+            m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = (float(a) for a in M)
+            self._pub_wrench.publish(m)
+        elif stream == 'wingtips':
+            tb = frames.frd_to_flu(sim.wingtips_body())
+            tw = frames.ned_to_enu(sim.wingtips_world())
+            for pub, pts, frame in ((self._pub_tips, tb, self._body_frame),
+                                    (self._pub_tips_w, tw, self._world_frame)):
+                m = PoseArray()
+                m.header.stamp = stamp
+                m.header.frame_id = frame
+                for pt in pts:
+                    pose = Pose()
+                    pose.position.x, pose.position.y, pose.position.z = (float(a) for a in pt)
+                    pose.orientation.w = 1.0
+                    m.poses.append(pose)
+                pub.publish(m)
+
+    def _publish_diagnostics(self):
+        sim = self._sim
+        st = DiagnosticStatus()
+        st.name = f'{self.get_name()}: simulator'
+        st.hardware_id = 'cpg_flight_sim'
+        rejected = sum(self._counts[k] for k in ('missing_name', 'unknown_name',
+                                                 'duplicate_name', 'length_mismatch',
+                                                 'non_finite', 'stamp_backwards'))
+        if sim.terminated:
+            st.level = DiagnosticStatus.ERROR
+            st.message = sim.event.message
+        elif self._wait_reported:
+            st.level = DiagnosticStatus.WARN
+            st.message = (f'waiting {self._waited_s:.2f} s (wall) for {COMMAND_TOPIC} stamped '
+                          f'>= {sim.t:.4f} s')
+        elif self._watchdog:
+            st.level = DiagnosticStatus.WARN
+            st.message = (f'watchdog: {COMMAND_TOPIC} stale (> {self._cmd_timeout:g} s); wings '
+                          'in the safe state')
+        elif rejected:
+            st.level = DiagnosticStatus.WARN
+            st.message = f'{rejected} joint command(s) rejected'
+        else:
+            st.level = DiagnosticStatus.OK
+            st.message = 'running' if sim.k > 0 else 'ready'
+        kv = [('pacing', self.pacing), ('sim_time_s', f'{sim.t:.6f}'), ('steps', str(sim.k)),
+              ('real_time_factor_measured', f'{self._rtf_measured:.3f}'),
+              ('rejected_total', str(rejected)), ('watchdog_active', str(self._watchdog)),
+              ('waiting_for', COMMAND_TOPIC if self._wait_since is not None else ''),
+              ('waited_s', f'{self._waited_s:.3f}' if self._wait_since is not None else '0'),
+              ('terminal_event', sim.event.message if sim.terminated else '')]
+        kv += [(k, str(v)) for k, v in self._counts.items()]
+        st.values = [KeyValue(key=k, value=v) for k, v in kv]
+        arr = DiagnosticArray()
+        arr.header.stamp = ns_to_stamp(sim.k * self._h_ns)
+        arr.status = [st]
+        self._pub_diag.publish(arr)
+
+    # ------------------------------------------------------------ services
+    def _on_reset(self, request, response):
+        self._reset_run()
+        response.success = True
+        response.message = 'reset to the initial state at t = 0'
+        self.get_logger().info(response.message)
+        if self.pacing == 'lockstep':
+            self._pump_lockstep()
+        return response
+
+    @property
+    def simulator(self) -> Simulator:
+        """The node's simulator (for in-process tests)."""
+        return self._sim
+
+    def counts(self) -> dict:
+        """Input counters (accepted, rejected by reason, clamps, watchdog trips...)."""
+        return dict(self._counts)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = FlightSimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'flight_sim_node: invalid configuration: {exc}', flush=True)
+        raise SystemExit(2)
+    except Exception:  # noqa: BLE001
+        # SIGTERM shuts the context down; rclpy may then fail inside spin() with an
+        # RCLError instead of ExternalShutdownException. Only then is it benign.
+        if node is None or rclpy.ok(context=node.context):
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,242 @@
+"""flight_sim_node in-process: a fresh rclpy Context per test, its own ROS_DOMAIN_ID."""
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+DOMAIN_ID = 163
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PoseArray, WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from cpg_flight_sim.node import FlightSimNode, ns_to_stamp, ros_to_state  # noqa: E402
+from cpg_flight_sim.params import JOINT_NAMES, load_vehicle_config  # noqa: E402
+from cpg_flight_sim.simulator import Simulator  # noqa: E402
+
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def flap(t, f=10.0):
+    w = 2 * math.pi * f
+    a = np.radians([50.0, 30.0, 15.0])
+    ph = np.array([0.0, math.pi / 2, 0.0])
+    b = np.radians([0.0, 0.0, -5.0])
+    pos = a * np.sin(w * t + ph) + b
+    vel = a * w * np.cos(w * t + ph)
+    return np.concatenate([pos, pos]), np.concatenate([vel, vel])
+
+
+def joint_msg(stamp_ns, pos, vel, names=JOINT_NAMES):
+    m = JointState()
+    m.header.stamp = ns_to_stamp(stamp_ns)
+    m.name = list(names)
+    m.position = [float(v) for v in pos]
+    m.velocity = [float(v) for v in vel]
+    return m
+
+
+def odom_state(m):
+    p = m.pose.pose.position
+    q = m.pose.pose.orientation
+    v = m.twist.twist.linear
+    w = m.twist.twist.angular
+    return ros_to_state([p.x, p.y, p.z], [q.x, q.y, q.z, q.w], [v.x, v.y, v.z],
+                        [w.x, w.y, w.z])
+
+
+class Harness:
+    def __init__(self, overrides=()):
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
+        self.node = FlightSimNode(context=self.ctx, parameter_overrides=list(overrides))
+        self.probe = rclpy.create_node('probe', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+        self.odom, self.imu, self.diags, self.tips, self.wrench, self.clock = \
+            [], [], [], [], [], []
+        self.probe.create_subscription(Odometry, 'odom', self.odom.append, RELIABLE)
+        self.probe.create_subscription(Imu, 'imu', self.imu.append, BEST_EFFORT)
+        self.probe.create_subscription(PoseArray, 'wingtips', self.tips.append, RELIABLE)
+        self.probe.create_subscription(WrenchStamped, 'aero_wrench', self.wrench.append,
+                                       RELIABLE)
+        self.probe.create_subscription(ClockMsg, '/clock', self.clock.append, BEST_EFFORT)
+        self.probe.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
+        self.pub = self.probe.create_publisher(JointState, 'joint_commands', RELIABLE)
+
+    def spin(self, seconds, until=None):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.002)
+            if until is not None and until():
+                return True
+        return False
+
+    def wait_matched(self):
+        assert self.spin(5.0, lambda: self.pub.get_subscription_count() > 0
+                         and self.node._pub_odom.get_subscription_count() > 0)
+
+    def last_diag(self):
+        return self.diags[-1].status[0] if self.diags else None
+
+    def close(self):
+        self.ex.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def harness():
+    made = []
+
+    def make(**overrides):
+        h = Harness([Parameter(k, value=v) for k, v in overrides.items()])
+        made.append(h)
+        return h
+    yield make
+    for h in made:
+        h.close()
+
+
+def test_lockstep_reproduces_the_in_process_simulation(harness):
+    h = harness()
+    h.wait_matched()
+    n = 400
+    cmds = [flap(k * 1e-3) for k in range(n)]
+    for k, (p, v) in enumerate(cmds):
+        h.pub.publish(joint_msg(k * 1_000_000, p, v))
+    assert h.spin(20.0, lambda: any(m.header.stamp.nanosec == n * 1_000_000 for m in h.odom))
+    # the same commands in process
+    sim = Simulator(load_vehicle_config())
+    ref = {0: sim.state}
+    for k, (p, v) in enumerate(cmds):
+        sim.step(p, v, stamp=(k * 1_000_000) * 1e-9)
+        ref[sim.k] = sim.state
+    got = {(m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec) // 1_000_000: odom_state(m)
+           for m in h.odom}
+    assert set(range(0, n + 1, 10)) <= set(got)
+    worst = 0.0
+    for k in range(0, n + 1, 10):
+        x, r = got[k], ref[k]
+        if np.dot(x[6:10], r[6:10]) < 0:
+            x[6:10] *= -1
+        worst = max(worst, np.max(np.abs(x - r) / (1.0 + np.abs(r))))
+    assert worst < 1e-9, worst
+    assert h.node.simulator.t == pytest.approx(n * 1e-3)
+    # the other streams came with the state
+    assert h.spin(1.0, lambda: h.tips and h.wrench and h.clock)
+    assert len(h.tips[-1].poses) == 2 and h.tips[-1].header.frame_id == 'base_link'
+    assert h.odom[-1].header.frame_id == 'odom' and h.odom[-1].child_frame_id == 'base_link'
+
+
+def test_node_survives_malformed_joint_states(harness):
+    h = harness()
+    h.wait_matched()
+    p, v = flap(0.0)
+    names = list(JOINT_NAMES)
+    bad = []
+    m = joint_msg(0, p, v, names[:5])
+    bad.append(m)                                              # missing name
+    m = joint_msg(0, list(p) + [0.0], list(v) + [0.0], names + ['tail'])
+    bad.append(m)                                              # unknown name
+    m = joint_msg(0, p, v)
+    m.position = m.position[:4]
+    bad.append(m)                                              # length mismatch
+    m = joint_msg(0, p, v)
+    m.position[2] = float('nan')
+    bad.append(m)                                              # NaN
+    m = joint_msg(0, p, v)
+    m.velocity[0] = float('inf')
+    bad.append(m)                                              # inf
+    m = joint_msg(0, p, v, [names[0]] * 6)
+    bad.append(m)                                              # duplicates
+    bad.append(JointState())                                   # empty
+    k = 0
+    for rep in range(20):
+        for b in bad:
+            b.header.stamp = ns_to_stamp(k * 1_000_000)
+            h.pub.publish(b)
+        pos, vel = flap(k * 1e-3)
+        if rep % 5 == 4:
+            pos = pos.copy()
+            pos[0] = 3.0                                       # beyond the flap limit: clamp
+        h.pub.publish(joint_msg(k * 1_000_000, pos, vel))
+        if rep % 7 == 6:
+            h.pub.publish(joint_msg((k - 3) * 1_000_000, pos, vel))   # stamp backwards
+        k += 5
+    assert h.spin(10.0, lambda: h.node.counts()['accepted'] == 20
+                  and h.node.simulator.k == 96)
+    c = h.node.counts()
+    assert c['missing_name'] == 40 and c['unknown_name'] == 20
+    assert c['length_mismatch'] == 20 and c['non_finite'] == 40
+    assert c['duplicate_name'] == 20 and c['stamp_backwards'] == 2
+    assert c['clamped_angles'] == 4
+    assert h.spin(5.0, lambda: len(h.diags) > 0)
+    d = h.last_diag()
+    vals = {kv.key: kv.value for kv in d.values}
+    assert int(vals['rejected_total']) == 142
+    assert h.odom and all(np.all(np.isfinite(odom_state(m))) for m in h.odom)
+    assert np.all(np.isfinite(h.node.simulator.state))
+
+
+def test_invalid_parameters_are_refused_with_a_reason(harness):
+    h = harness()
+    r = h.node.set_parameters([Parameter('odom_rate_hz', value=300.0)])[0]
+    assert not r.successful and 'whole' in r.reason
+    r = h.node.set_parameters([Parameter('vehicle_config', value='/nonexistent.yaml')])[0]
+    assert not r.successful and 'does not exist' in r.reason
+    r = h.node.set_parameters([Parameter('pacing', value='realtime')])[0]
+    assert not r.successful and 'read-only' in r.reason
+    r = h.node.set_parameters([Parameter('initial_position_ned_m', value=[0.0, 0.0, 5.0])])[0]
+    assert not r.successful and 'below the ground' in r.reason
+    r = h.node.set_parameters([Parameter('safe_joint_positions_deg', value=[1.0, 2.0])])[0]
+    assert not r.successful and 'safe_joint_positions_deg' in r.reason
+    r = h.node.set_parameters([Parameter('odom_rate_hz', value=50.0)])[0]
+    assert r.successful
+    r = h.node.set_parameters([Parameter('initial_velocity_body_m_s', value=[3.0, 0.0, 0.0])])[0]
+    assert r.successful and h.node.simulator.state[3] == 3.0
+
+
+def test_reset_service_and_lockstep_wait_report(harness):
+    h = harness(input_timeout_s=0.1)
+    h.wait_matched()
+    for k in range(30):
+        h.pub.publish(joint_msg(k * 1_000_000, *flap(k * 1e-3)))
+    assert h.spin(5.0, lambda: h.node.simulator.k == 30)
+    assert h.spin(3.0, lambda: h.diags and 'waiting' in h.last_diag().message)
+    assert 'joint_commands' in h.last_diag().message
+    assert h.node.counts()['lockstep_timeouts'] == 1
+    cli = h.probe.create_client(Trigger, 'flight_sim/reset')
+    assert cli.wait_for_service(timeout_sec=3.0)
+    fut = cli.call_async(Trigger.Request())
+    assert h.spin(3.0, lambda: fut.done())
+    assert fut.result().success and h.node.simulator.k == 0
+
+
+def test_realtime_watchdog_and_ground_event(harness):
+    h = harness(pacing='realtime', real_time_factor=5.0, command_timeout_s=0.05,
+                initial_position_ned_m=[0.0, 0.0, -1.0], initial_velocity_body_m_s=[0.0, 0.0,
+                                                                                   0.0])
+    h.wait_matched()
+    h.pub.publish(joint_msg(0, *flap(0.0)))
+    assert h.spin(10.0, lambda: h.node.simulator.terminated)
+    ev = h.node.simulator.event
+    assert ev.kind == 'ground' and 'hit the ground' in ev.message
+    assert h.node.counts()['watchdog_trips'] >= 1
+    assert h.spin(3.0, lambda: h.diags and h.last_diag().level == DiagnosticStatus.ERROR)
+    assert 'hit the ground' in h.last_diag().message
+    assert all(np.all(np.isfinite(odom_state(m))) for m in h.odom)
