@@ -32,7 +32,9 @@ from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
 __all__ = ['GraphProbe', 'LaunchError', 'Launcher', 'NodeDied', 'NodeSpec',
-           'resolve_executable']
+           'RECORDER_STOP_ORDER', 'recorder_spec', 'resolve_executable']
+
+RECORDER_STOP_ORDER = 100  # the recorder stops after every node it records
 
 
 class LaunchError(RuntimeError):
@@ -111,11 +113,27 @@ class NodeSpec:
         return argv
 
 
+def recorder_spec(output, params_file='config/recorder.yaml', name: str = 'recorder',
+                  **parameters) -> 'NodeSpec':
+    """The NodeSpec of ``cpg_bringup``'s recorder writing the bag directory ``output``.
+
+    ``params_file`` is used if it exists (relative to the working directory, or give
+    an absolute path; None: none); ``parameters`` override it (for instance
+    ``preset_topics=['/odom=nav_msgs/msg/Odometry@best_effort']``). It stops last
+    (``stop_order`` RECORDER_STOP_ORDER), so it records the end of the run.
+    """
+    files = [str(params_file)] if params_file and Path(params_file).is_file() else []
+    return NodeSpec('cpg_bringup', 'recorder_node', name=name, params_files=files,
+                    parameters={'output': str(output), **parameters},
+                    stop_order=RECORDER_STOP_ORDER)
+
+
 def _yaml_scalar(value) -> str:
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_yaml_scalar(v) for v in value) + ']'
+        return '[' + ', '.join(_yaml_scalar(v) if not isinstance(v, str)
+                               else "'" + v.replace("'", "''") + "'" for v in value) + ']'
     if isinstance(value, str):
         return "'" + value.replace("'", "''") + "'" if value == '' or ':' in value else value
     return repr(value)

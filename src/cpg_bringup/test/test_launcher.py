@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from cpg_bringup.launcher import (GraphProbe, LaunchError, Launcher, NodeDied, NodeSpec,
-                                  resolve_executable)
+                                  recorder_spec, resolve_executable)
 
 FIXTURES = Path(__file__).parent / 'fixtures'
 STANDIN = FIXTURES / 'standin_node.py'
@@ -201,3 +201,48 @@ def test_graph_probe_sees_a_node_and_its_topic(tmp_path):
                 g.wait_for_node('/nobody', timeout=0.3)
         with launcher.graph() as g2:
             g2.wait_for_node('talker', timeout=15)
+
+
+def test_recorder_through_the_launcher_stops_last_with_a_valid_bag(tmp_path):
+    """The installed recorder, started with recorder_spec, records a stand-in talker."""
+    from cpg_bringup.recording.reader import counts, load
+    talker = tmp_path / 'talker.py'
+    talker.write_text(textwrap.dedent('''
+        import rclpy
+        from rclpy.qos import qos_profile_sensor_data
+        from std_msgs.msg import String
+        from sensor_msgs.msg import Imu
+        rclpy.init()
+        node = rclpy.create_node('talker')
+        pub = node.create_publisher(Imu, 'imu', qos_profile_sensor_data)
+        mode = node.create_publisher(String, 'note', 10)
+        n = [0]
+        def tick():  # a volatile publisher's samples reach only matched subscriptions
+            if pub.get_subscription_count() == 0:
+                return
+            m = Imu(); m.angular_velocity.x = float(n[0]); pub.publish(m); n[0] += 1
+        node.create_timer(0.01, tick)
+        try:
+            rclpy.spin(node)
+        except BaseException:
+            pass
+        finally:
+            print('sent', n[0], flush=True)
+    '''))
+    run = tmp_path / 'run'
+    with Launcher(run, env={'ROS_DOMAIN_ID': '213'}) as launcher:
+        launcher.start(recorder_spec(run / 'recording',
+                                     preset_topics=['/imu=sensor_msgs/msg/Imu@best_effort']))
+        with launcher.graph() as g:
+            g.wait_for_subscription('/imu', node='recorder', timeout=15, check=launcher.check)
+            launcher.start(NodeSpec('none', 'talker', name='talker', set_node_name=False,
+                                    command=[sys.executable, str(talker)]))
+            g.wait_for_topic('/imu', timeout=15, check=launcher.check)
+        time.sleep(1.0)
+        codes = launcher.stop_all()
+    assert codes == {'talker': 0, 'recorder': 0}
+    sent = int((run / 'logs' / 'talker.log').read_text().split('sent')[-1].split()[0])
+    assert sent > 50
+    assert counts(run / 'recording')['/imu'] == sent  # stopped last: it has the end too
+    imu = load(run / 'recording')['/imu']
+    assert list(imu['angular_velocity.x']) == [float(i) for i in range(sent)]

@@ -48,7 +48,7 @@ from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ['Table', 'RawMessage', 'iter_raw', 'iter_decoded', 'load', 'info', 'main',
+__all__ = ['Table', 'RawMessage', 'counts', 'iter_raw', 'iter_decoded', 'load', 'info', 'main',
            'mcap_files']
 
 # (type, field) -> (leaders, followers) naming the elements as 'leader->follower'
@@ -413,6 +413,24 @@ def load(path, topics: Optional[Iterable[str]] = None) -> Dict[str, Table]:
         table.truncated = flag.value
         tables[topic] = table
     return tables
+
+
+def counts(path) -> Dict[str, int]:
+    """Messages per topic of a recording.
+
+    From the recorder's ``counts.json`` when it says the bag was closed
+    (``complete``), else by counting the messages in the file(s) (a killed bag).
+    """
+    path = Path(path)
+    sidecar = path / 'counts.json'
+    if sidecar.is_file():
+        try:
+            data = json.loads(sidecar.read_text())
+            if data.get('complete'):
+                return {t: int(d['count']) for t, d in data['topics'].items()}
+        except (ValueError, KeyError, TypeError):
+            pass
+    return {t: d['count'] for t, d in info(path)['topics'].items()}
 
 
 def info(path) -> dict:
