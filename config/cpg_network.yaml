@@ -15,6 +15,7 @@ cpg_network:
     wait_for_parameters: false
     input_timeout_s: 1.0
     diagnostics_period_s: 1.0
+    clock_timer_period_s: 0.0   # 0: one timer firing per published step (clock pacing)
     # CPG parameters (Table 1). The controller's cpg_parameters topic overrides them.
     frequency_hz: 9.0
     sigma: 1.0                  # +1 flapping, -1 gliding

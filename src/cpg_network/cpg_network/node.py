@@ -168,6 +168,11 @@ class CpgNetworkNode(Node):
         self.declare_parameter('input_timeout_s', 1.0, _float_desc(
             'wall-clock wait for cpg_parameters (lockstep) before reporting it on /diagnostics '
             'and going on with the last parameters [s]', 0.01, 3600.0))
+        self.declare_parameter('clock_timer_period_s', 0.0, _float_desc(
+            "period of the clock-pacing timer [s]; each firing integrates up to the clock's "
+            'time. 0: one CPG step times publish_decimation (the default; lowest latency). '
+            'Larger values save CPU (each rclpy timer wake costs a few hundred us) at the '
+            'cost of delivering commands in bursts', 0.0, 0.1, read_only=True))
         self.declare_parameter('diagnostics_period_s', 1.0, _float_desc(
             'period of the /diagnostics status (wall clock) [s]', 0.05, 60.0))
 
@@ -245,7 +250,9 @@ class CpgNetworkNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = self.create_timer(self._h * self._pub_decim, self._on_clock_timer)
+        timer_period = self.get_parameter('clock_timer_period_s').value or \
+            self._h * self._pub_decim
+        self._timer = self.create_timer(timer_period, self._on_clock_timer)
         self._watch = self.create_timer(0.01, self._on_watch_timer, clock=self._wall)
         self._diag_period = self.get_parameter('diagnostics_period_s').value
         self._diag_timer = self.create_timer(self._diag_period, self.publish_diagnostics,
