@@ -160,3 +160,14 @@ def test_before_after_means_and_spectral_peaks():
     (fa, aa), = r['after']['peaks']
     assert fb == pytest.approx(3.0, abs=0.13) and ab == pytest.approx(0.2, rel=0.02)
     assert fa == pytest.approx(5.0, abs=0.13) and aa == pytest.approx(0.5, rel=0.02)
+
+
+def test_extrema_of_a_coarsely_sampled_wingbeat_are_refined():
+    # the loop logs at the control rate: ~10 samples per beat at 9.3 Hz
+    t = np.arange(0.0, 10.0, 0.01)
+    y = 1.0 + 0.5 * np.sin(2 * np.pi * 9.3 * t)
+    st = sd.per_wingbeat(t, y, frequency_hz=9.3)
+    # raw samples would miss the peak by up to 0.5 (1 - cos(pi 9.3 / 100)) = 0.021
+    assert np.abs(st.max - 1.5).max() < 2e-3
+    assert np.abs(st.min - 0.5).max() < 2e-3
+    assert np.abs(st.mean - 1.0).max() < 1e-4

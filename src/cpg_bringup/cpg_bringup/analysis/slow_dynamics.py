@@ -55,7 +55,8 @@ class WingbeatStats:
 
     t: beat mid time [s]; t_start, t_end: beat boundaries [s];
     max, min, mean: the signal's maximum, minimum and time average over the beat
-    (mean by trapezoidal integration with the boundary values interpolated);
+    (mean by trapezoidal integration with the boundary values interpolated; the
+    extrema refined by a parabola through the extreme sample and its neighbours);
     t_max, t_min: when the extrema occur [s].
     """
 
@@ -239,13 +240,37 @@ def per_wingbeat(t, y, frequency_hz=None, flap=None, flap_t=None, boundaries=Non
             continue
         ts = np.concatenate([[t0], t[i0:i1], [t1]])
         ys = np.concatenate([[np.interp(t0, t, y)], y[i0:i1], [np.interp(t1, t, y)]])
-        seg_t, seg_y = t[i0:i1], y[i0:i1]
-        imax, imin = int(np.argmax(seg_y)), int(np.argmin(seg_y))
+        seg_y = y[i0:i1]
+        tmax, vmax = _refine_extremum(t, y, i0 + int(np.argmax(seg_y)))
+        tmin, vmin = _refine_extremum(t, y, i0 + int(np.argmin(seg_y)))
         mean = _trapezoid(ys, ts) / (t1 - t0)
-        rows.append((0.5 * (t0 + t1), t0, t1, seg_y[imax], seg_y[imin], mean,
-                     seg_t[imax], seg_t[imin]))
+        rows.append((0.5 * (t0 + t1), t0, t1, vmax, vmin, mean, tmax, tmin))
     arr = np.asarray(rows, float).reshape(-1, 8)
     return WingbeatStats(*(arr[:, i].copy() for i in range(8)))
+
+
+def _refine_extremum(t, y, i):
+    """Vertex of the parabola through samples i-1, i, i+1 (the sample itself at the ends).
+
+    Coarsely sampled oscillations (the loop logs at the control rate, ~10 samples
+    per wingbeat) otherwise give extrema that jitter with the sampling phase.
+    """
+    if i <= 0 or i >= len(y) - 1:
+        return float(t[i]), float(y[i])
+    t0, t1, t2 = t[i - 1], t[i], t[i + 1]
+    y0, y1, y2 = y[i - 1], y[i], y[i + 1]
+    d0, d2 = t0 - t1, t2 - t1
+    den = d0 * d2 * (d0 - d2)
+    if den == 0:
+        return float(t1), float(y1)
+    a = ((y0 - y1) * d2 - (y2 - y1) * d0) / den
+    b = ((y2 - y1) * d0 * d0 - (y0 - y1) * d2 * d2) / den
+    if a == 0:
+        return float(t1), float(y1)
+    dv = -b / (2 * a)
+    if not d0 <= dv <= d2:
+        return float(t1), float(y1)
+    return float(t1 + dv), float(y1 + b * dv + a * dv * dv)
 
 
 # --------------------------------------------------------------------------------------
