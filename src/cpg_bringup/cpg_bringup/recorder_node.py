@@ -1,4 +1,4 @@
-"""Topic recorder: every topic of the graph (or a chosen set) as raw CDR into a rosbag2-layout MCAP bag.
+"""Topic recorder: the graph's topics (or a chosen set) as raw CDR into a rosbag2-layout MCAP bag.
 
 Run::
 

@@ -115,14 +115,15 @@ def test_stop_all_order_and_escalation(prefix, tmp_path):
 
 def test_unbuilt_package_raises_one_line(prefix, tmp_path):
     with Launcher(tmp_path / 'run') as launcher:
-        with pytest.raises(LaunchError, match=r'^package cpg_nothing is not built: run `make build`$'):
+        with pytest.raises(LaunchError,
+                           match=r'^package cpg_nothing is not built: run `make build`$'):
             launcher.start(NodeSpec('cpg_nothing', 'node'))
 
 
 def test_ctrl_c_in_the_parent_stops_every_node(prefix, tmp_path):
     marker = tmp_path / 'marker.txt'
     script = tmp_path / 'parent.py'
-    script.write_text(textwrap.dedent(f'''
+    script.write_text(textwrap.dedent(f"""
         import sys, time
         from cpg_bringup.launcher import Launcher, NodeSpec
         with Launcher({str(tmp_path / 'run')!r}) as launcher:
@@ -136,7 +137,7 @@ def test_ctrl_c_in_the_parent_stops_every_node(prefix, tmp_path):
             while True:
                 launcher.check()
                 time.sleep(0.05)
-    '''))
+    """))
     parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     line = parent.stdout.readline().split()
     assert line[0] == 'ready', line
@@ -154,7 +155,7 @@ def test_ctrl_c_in_the_parent_stops_every_node(prefix, tmp_path):
 def test_sigterm_to_the_parent_stops_every_node(prefix, tmp_path):
     marker = tmp_path / 'marker.txt'
     script = tmp_path / 'parent.py'
-    script.write_text(textwrap.dedent(f'''
+    script.write_text(textwrap.dedent(f"""
         import time
         from cpg_bringup.launcher import Launcher, NodeSpec
         with Launcher({str(tmp_path / 'run')!r}) as launcher:
@@ -163,7 +164,7 @@ def test_sigterm_to_the_parent_stops_every_node(prefix, tmp_path):
             print('ready', p.popen.pid, flush=True)
             while True:
                 time.sleep(0.05)
-    '''))
+    """))
     parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     line = parent.stdout.readline().split()
     time.sleep(0.5)
@@ -176,7 +177,7 @@ def test_sigterm_to_the_parent_stops_every_node(prefix, tmp_path):
 def test_graph_probe_sees_a_node_and_its_topic(tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID='212', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     talker = tmp_path / 'talker.py'
-    talker.write_text(textwrap.dedent('''
+    talker.write_text(textwrap.dedent("""
         import rclpy
         from std_msgs.msg import String
         rclpy.init()
@@ -188,7 +189,7 @@ def test_graph_probe_sees_a_node_and_its_topic(tmp_path):
             rclpy.spin(node)
         except BaseException:
             pass
-    '''))
+    """))
     with Launcher(tmp_path / 'run', env={'ROS_DOMAIN_ID': '212'}) as launcher:
         launcher.start(NodeSpec('none', 'talker', name='talker', set_node_name=False,
                                 command=[sys.executable, str(talker)]))
@@ -207,7 +208,7 @@ def test_recorder_through_the_launcher_stops_last_with_a_valid_bag(tmp_path):
     """The installed recorder, started with recorder_spec, records a stand-in talker."""
     from cpg_bringup.recording.reader import counts, load
     talker = tmp_path / 'talker.py'
-    talker.write_text(textwrap.dedent('''
+    talker.write_text(textwrap.dedent("""
         import rclpy
         from rclpy.qos import qos_profile_sensor_data
         from std_msgs.msg import String
@@ -228,7 +229,7 @@ def test_recorder_through_the_launcher_stops_last_with_a_valid_bag(tmp_path):
             pass
         finally:
             print('sent', n[0], flush=True)
-    '''))
+    """))
     run = tmp_path / 'run'
     with Launcher(run, env={'ROS_DOMAIN_ID': '213'}) as launcher:
         launcher.start(recorder_spec(run / 'recording',

@@ -102,8 +102,8 @@ def test_layout_schemas_and_qos_as_rosbag2(recording):
     for topic, type_name in STACK_TYPES.items():
         ch = channels[topic]
         schema = summary.schemas[ch.schema_id]
-        assert (ch.message_encoding, schema.name, schema.encoding) == ('cdr', type_name,
-                                                                        'ros2msg')
+        assert (ch.message_encoding, schema.name, schema.encoding) == (
+            'cdr', type_name, 'ros2msg')
         assert ch.metadata['topic_type_hash'].startswith('RIHS01_')
     odom_schema = summary.schemas[channels['/odom'].schema_id].data.decode()
     assert '\n' + '=' * 80 + '\nMSG: geometry_msgs/msg/PoseWithCovariance\n' in odom_schema
