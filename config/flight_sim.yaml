@@ -10,7 +10,7 @@ flight_sim:
     imu_rate_hz: 100.0
     wrench_rate_hz: 100.0
     wingtips_rate_hz: 100.0
-    clock_rate_hz: 1000.0
+    clock_rate_hz: 100.0             # enough for 10 ms use_sim_time timers; 1000 costs ~10% RTF
     diagnostics_period_s: 1.0       # wall clock
     input_timeout_s: 2.0            # lockstep: report a missing joint_commands producer after this
     lockstep_on_timeout: wait       # wait | continue (with the held command)

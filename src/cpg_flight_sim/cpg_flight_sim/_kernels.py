@@ -20,7 +20,12 @@ try:  # pragma: no cover - exercised by the import itself
     HAVE_NUMBA = True
 
     def _jit(f):
-        return numba.njit(cache=True, fastmath=False, nogil=True)(f)
+        return numba.njit(cache=True, nogil=True, error_model='numpy')(f)
+
+    def _jit_fast(f):
+        # fast-math without the no-NaN/no-inf assumptions (NaN must propagate to the checks)
+        return numba.njit(cache=True, nogil=True, error_model='numpy',
+                          fastmath={'nsz', 'arcp', 'contract', 'afn', 'reassoc'})(f)
 except ImportError:  # pragma: no cover
     import warnings
     warnings.warn('cpg_flight_sim: numba is not importable; the simulator runs its kernels as '
@@ -30,6 +35,8 @@ except ImportError:  # pragma: no cover
 
     def _jit(f):
         return f
+
+    _jit_fast = _jit
 
 # keep in sync with aero.py
 P_THETA_S, P_D, P_RHO, P_X0 = 0, 1, 4, 5
@@ -64,7 +71,7 @@ def reversed_flow_cubics(dk):
             s_d - 2 * (0.5 * jd))
 
 
-@_jit
+@_jit_fast
 def _wing(vb0, vb1, vb2, wb0, wb1, wb2, phi, theta, psi, fold, phid, thetad, psid, foldd,
           p, r, c, dr, outer, out):
     """One (right or mirrored-left) wing: writes F_b (0:3), M_b (3:6) in (mirrored) body axes."""
@@ -425,3 +432,36 @@ def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, act, bw, rl, p, 
                 traj[nrec, i] = x[i]
             nrec += 1
     return nsteps, ST_OK, nrec
+
+
+@_jit
+def prep_command(pos_in, vel_in, lo, hi, cpos, cvel):
+    """Copy a 6- or 8-joint command into cpos, cvel (8,), clamping angles to [lo, hi].
+
+    vel_in may be empty (zero rates). Returns the number of clamped angles, -1 for a wrong
+    length, -2 for a non-finite value (cpos, cvel then unchanged)."""
+    n = pos_in.shape[0]
+    nv = vel_in.shape[0]
+    if (n != 6 and n != 8) or (nv != 0 and nv != n):
+        return -1
+    for i in range(n):
+        if not math.isfinite(pos_in[i]):
+            return -2
+        if nv and not math.isfinite(vel_in[i]):
+            return -2
+    clamped = 0
+    for i in range(8):
+        if i < n:
+            v = pos_in[i]
+            if v < lo[i]:
+                v = lo[i]
+                clamped += 1
+            elif v > hi[i]:
+                v = hi[i]
+                clamped += 1
+            cpos[i] = v
+            cvel[i] = vel_in[i] if nv else 0.0
+        else:
+            cpos[i] = 0.0
+            cvel[i] = 0.0
+    return clamped

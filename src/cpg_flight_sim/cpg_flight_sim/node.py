@@ -27,8 +27,12 @@ Pacing (``pacing``):
 
 * ``lockstep`` (docs/architecture.md): at time t the node publishes what is due at t, and
   integrates [t, t + h] only once it holds a command stamped >= t, using the latest one
-  stamped <= t (before the first command: the safe state). Before it waits it publishes
-  ``odom``, ``imu`` and ``/clock`` for t. A wait longer than ``input_timeout_s`` (wall
+  stamped <= t (before the first command: the safe state). Each stream is published at
+  its rate (steps k with k % (1 / (rate h)) == 0) before the step from there is
+  integrated; a wait longer than 20 ms (wall) also publishes ``odom``, ``imu`` and
+  ``/clock`` for t if they were not due there (so a consumer whose tick is off the
+  publish grid cannot deadlock; publishing at every short wait between two 1 kHz
+  commands would cost more than the physics). A wait longer than ``input_timeout_s`` (wall
   clock) is logged and reported on /diagnostics naming ``joint_commands``; with
   ``lockstep_on_timeout: continue`` it then runs on with the held command.
 * ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
@@ -71,6 +75,7 @@ from .simulator import ImuNoise, Simulator
 
 NODE_NAME = 'flight_sim'
 COMMAND_TOPIC = 'joint_commands'
+WAIT_PUBLISH_S = 0.02   # lockstep: a wait longer than this (wall) publishes odom/imu/clock for t
 
 PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock')
 REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
@@ -203,7 +208,7 @@ class FlightSimNode(Node):
                                                                        'imu'),
                                     ('wrench_rate_hz', 100.0, 'aero_wrench'),
                                     ('wingtips_rate_hz', 100.0, 'wingtips, wingtips_world'),
-                                    ('clock_rate_hz', 1000.0, '/clock')):
+                                    ('clock_rate_hz', 100.0, '/clock')):
             d(name, default, _float_desc(
                 f'publish rate of {what} in simulated time [Hz]; 0 = off; 1/(rate h) must be '
                 'a whole number', 0.0, 1e5))
@@ -482,7 +487,6 @@ class FlightSimNode(Node):
                 cmds.popleft()
             if not cmds or cmds[-1].stamp_ns < t_ns:
                 if not force_continue:
-                    self._publish_state_before_wait(k)
                     if self._wait_since is None:
                         self._wait_since = time.monotonic()
                     return
@@ -524,6 +528,9 @@ class FlightSimNode(Node):
             if self._wait_since is not None:
                 waited = now - self._wait_since
                 self._waited_s = waited
+                if waited > WAIT_PUBLISH_S:
+                    # the state for t, also where no stream is due (so no consumer deadlocks)
+                    self._publish_state_before_wait(self._sim.k)
                 if waited > self._input_timeout:
                     if not self._wait_reported:
                         self._counts['lockstep_timeouts'] += 1

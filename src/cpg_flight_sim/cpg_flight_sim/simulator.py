@@ -37,6 +37,7 @@ from .rigid_body import rhs as rhs_numpy, STATE_SIZE
 __all__ = ['Simulator', 'TerminalEvent', 'SimulationTerminated', 'ImuReading', 'ImuNoise',
            'state_from_initial', 'euler_from_state']
 
+_EMPTY = np.zeros(0)
 _EVENT_KIND = {K.ST_GROUND: 'ground', K.ST_NAN: 'nan', K.ST_SPEED: 'speed', K.ST_RATE: 'rate'}
 
 
@@ -176,8 +177,8 @@ class Simulator:
         self._x = x
         self._xa = np.zeros(8)
         self._k = 0
-        self._cpos = np.zeros(8)
-        self._cvel = np.zeros(8)
+        self._cmd = np.zeros((2, 8))        # held command: positions, velocities
+        self._cpos, self._cvel = self._cmd[0], self._cmd[1]
         self._ct = 0.0
         self.event: Optional[TerminalEvent] = None
         self._wrench_valid = False
@@ -236,17 +237,22 @@ class Simulator:
     # ------------------------------------------------------------ commands
     def set_command(self, positions, velocities=None, stamp: Optional[float] = None) -> int:
         """Hold a joint command (6 or 8 joints, architecture order) from time ``stamp``
-        (default: now). Returns how many angles were clamped to the joint limits."""
-        pos = _joint_vector(positions, 'joint positions')
-        vel = np.zeros(8) if velocities is None else _joint_vector(velocities,
-                                                                  'joint velocities')
-        clamped = np.clip(pos, self.joint_lower, self.joint_upper)
-        n = int(np.count_nonzero(clamped != pos))
+        (default: now). Returns how many angles were clamped to the joint limits.
+
+        Raises ValueError (the held command unchanged) for a wrong length or NaN/inf."""
+        pos = np.asarray(positions, dtype=float)
+        vel = _EMPTY if velocities is None else np.asarray(velocities, dtype=float)
+        if pos.ndim != 1 or vel.ndim != 1:
+            pos, vel = pos.reshape(-1), vel.reshape(-1)
+        n = K.prep_command(pos, vel, self.joint_lower, self.joint_upper, self._cpos,
+                           self._cvel)
+        if n < 0:
+            _joint_vector(pos, 'joint positions')          # raises with the reason
+            if velocities is not None:
+                _joint_vector(vel, 'joint velocities')
+            raise ValueError('joint velocities must match the positions (6 or 8 values)')
         self.n_clamped += n
-        self._cpos = clamped
-        self._cvel = vel
-        self._ct = self.t if stamp is None else float(stamp)
-        self._wrench_valid = False
+        self._ct = self._k * self.h if stamp is None else float(stamp)
         return n
 
     def joints(self, t: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray]:
@@ -331,7 +337,7 @@ class Simulator:
                 t = (self._k + done) * self.h
                 while j + 1 < len(cmd_t) and cmd_t[j + 1] <= t + 1e-9 * self.h:
                     j += 1
-                self._cpos, self._cvel, self._ct = cpc[j], cv[j], cmd_t[j]
+                self._cpos[:], self._cvel[:], self._ct = cpc[j], cv[j], cmd_t[j]
                 d, st = self._advance_numpy(1, self._k + done)
                 if st != K.ST_OK:
                     break
@@ -343,7 +349,9 @@ class Simulator:
         t_end = (self._k + done) * self.h
         j = int(np.searchsorted(cmd_t, t_end + 1e-9 * self.h, side='right')) - 1
         j = max(0, min(j, len(cmd_t) - 1))
-        self._cpos, self._cvel, self._ct = cpc[j].copy(), cv[j].copy(), float(cmd_t[j])
+        self._cpos[:] = cpc[j]
+        self._cvel[:] = cv[j]
+        self._ct = float(cmd_t[j])
         self._k += int(done)
         self._wrench_valid = False
         event = self._terminate(st) if st != K.ST_OK else None
