@@ -60,6 +60,7 @@ from .network import CpgParameters, NetworkConfig, SCALAR_NAMES, from_flat, to_f
 NODE_NAME = 'cpg_network'
 PARAMETERS_TOPIC = 'cpg_parameters'
 MAX_CATCH_UP_STEPS = 5000
+LOCKSTEP_CHUNK_STEPS = 500      # at most this many steps per callback (about 27 ms)
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -412,11 +413,13 @@ class CpgNetworkNode(Node):
                 break
 
     def _run_lockstep(self) -> None:
-        if self._t_ns is None:
+        """Run towards the promised horizon, at most LOCKSTEP_CHUNK_STEPS per call (the
+        watch timer continues a long run, so that the executor stays responsive)."""
+        if self._t_ns is None or self._horizon_ns is None:
             return
-        if self._horizon_ns is not None:
-            self._run_until(self._horizon_ns, skip=False)
-        if self._horizon_ns is not None and self._t_ns >= self._horizon_ns \
+        self._run_until(min(self._horizon_ns, self._t_ns + LOCKSTEP_CHUNK_STEPS * self._h_ns),
+                        skip=False)
+        if self._t_ns >= self._horizon_ns \
                 and not self._timed_out and self._wait_started is None:
             self._wait_started = time.monotonic()
             self.stats['waits'] += 1
@@ -440,7 +443,12 @@ class CpgNetworkNode(Node):
                 self.get_logger().error(f'CPG step failed: {exc}', throttle_duration_sec=1.0)
 
     def _on_watch_timer(self) -> None:
-        if self.pacing != 'lockstep' or self._wait_started is None:
+        if self.pacing != 'lockstep':
+            return
+        if self._wait_started is None:
+            if self._horizon_ns is not None and self._t_ns is not None \
+                    and self._t_ns < self._horizon_ns and not self._timed_out:
+                self._run_lockstep()       # a long promise, continued in chunks
             return
         if self._timed_out:
             # Hold the last parameters and run on from where the CPG stopped, at the

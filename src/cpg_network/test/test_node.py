@@ -255,3 +255,18 @@ def test_lockstep_applies_a_set_at_its_stamp(harness_factory):
     h.spin(0.1)
     assert len(h.cmds) == 20
     assert h.node.network.parameters.sigma == -1.0
+
+
+def test_lockstep_long_promise_does_not_block_the_node(harness_factory):
+    """A set promising 1e6 s is run in chunks; the node keeps answering its inputs."""
+    h = harness_factory(pacing='lockstep', wait_for_parameters=True)
+    h.wait_matched()
+    p0 = h.node.network.parameters
+    h.pub.publish(message_from(p0, 0, 1e6))
+    assert h.spin(3.0, lambda: len(h.cmds) > 10)
+    bad = message_from(p0)
+    bad.sigma = float('nan')
+    h.pub.publish(bad)
+    assert h.spin(3.0, lambda: h.node.stats['rejected_cpg_parameters'] == 1)
+    res = h.node.set_parameters([Parameter('frequency_hz', value=5.0)])
+    assert res[0].successful
