@@ -122,6 +122,12 @@ def test_bad_cases_report_failure_with_a_reason():
     lam = complex(-0.01, 2.0)
     slow = sd.fit_second_order(t, slow_signal(t, (lam, lam.conjugate()), (0.5, 0.5)), T0)
     assert not slow.success and 'record too short' in slow.reason
+    grow = complex(0.3, 2.0)
+    unstable = sd.fit_second_order(t, slow_signal(t, (grow, grow.conjugate()), (0.5, 0.5)), T0)
+    assert not unstable.success and 'unstable' in unstable.reason
+    assert unstable.eigenvalues[0].real == pytest.approx(0.3, rel=1e-6)  # the values are kept
+    flat = sd.fit_second_order(t, np.full(len(t), 2.0), T0)
+    assert not flat.success and 'does not change' in flat.reason
     d = slow.to_dict()
     json.dumps(d)
     back = sd.SecondOrderFit.from_dict(d)

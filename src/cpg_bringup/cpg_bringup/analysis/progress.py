@@ -97,6 +97,13 @@ class ProgressBar:
             self._write_line()
             self._next_log = self._log_threshold(self.n)
 
+    def __call__(self, value: float, total: float | None = None) -> None:
+        """Callback form, `progress(t, duration)` as `ClosedLoop.run(progress=...)` calls it."""
+        if total is not None and total != self.total:
+            self.total = float(total)
+            self._next_log = self._log_threshold(self.n)
+        self.set(value)
+
     def close(self) -> None:
         """Print the final state (once)."""
         if self._closed:

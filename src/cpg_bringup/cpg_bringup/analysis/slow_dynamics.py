@@ -607,7 +607,7 @@ def _projected(theta, tau, y, wts):
 
 def fit_second_order(t, y, t0: float, *, r2_min: float = 0.9, max_rel_std: float = 0.25,
                      n_starts: int = 6, weights=None, t1: float | None = None,
-                     min_points: int = 8) -> SecondOrderFit:
+                     min_points: int = 8, allow_unstable: bool = False) -> SecondOrderFit:
     """Nonlinear least-squares fit of a second-order response after an impulse/step at t0.
 
     Args:
@@ -620,6 +620,8 @@ def fit_second_order(t, y, t0: float, *, r2_min: float = 0.9, max_rel_std: float
         n_starts: number of local optimizations (best grid points + FFT guess).
         weights: optional (n,) weights of the residuals.
         min_points: fewer samples than this is a failure.
+        allow_unstable: accept a growing response (Re l > 0; only a note then).
+            By default it is a failure: the model is a convergence to y_ss.
 
     Returns:
         SecondOrderFit (eigenvalues in 1/s, y_ss in the units of y). Never raises
@@ -650,6 +652,8 @@ def fit_second_order(t, y, t0: float, *, r2_min: float = 0.9, max_rel_std: float
     span = tt[-1] - t0
     if not span > 0:
         return failed('no time span after t0')
+    if float(np.ptp(yy)) <= 1e-9 * max(1.0, float(np.abs(yy).max())):
+        return failed(f'the signal does not change after t0 (range {float(np.ptp(yy)):.3g})')
     tau = (tt - t0) / span          # scaled time in [0, 1]
     scale = float(np.ptp(yy)) or 1.0
     ys = (yy - yy.mean()) / scale
@@ -773,7 +777,8 @@ def fit_second_order(t, y, t0: float, *, r2_min: float = 0.9, max_rel_std: float
                        + ', '.join(f'{v:.2g}' for v in rel) + f' > {max_rel_std}')
     slow_re = float(np.max(eig.real))
     if slow_re > 0:
-        notes.append(f'unstable: an eigenvalue has real part {slow_re:.3g} 1/s > 0')
+        msg = f'unstable fit: an eigenvalue has real part {slow_re:.3g} 1/s > 0, no steady state'
+        (notes if allow_unstable else reasons).append(msg)
     elif math.exp(slow_re * span) > 0.5:
         reasons.append('record too short to reach the steady state: the slowest mode decays '
                        f'only to {math.exp(slow_re * span):.2f} of its start within the fit')
