@@ -45,6 +45,7 @@ P_DK = 10
 P_ROT, P_AERO, P_TWO, P_R1 = 18, 19, 20, 21
 P_MASS, P_G, P_I, P_IINV = 22, 23, 24, 33
 P_HOLD = 42
+P_LO, P_HI = 43, 51
 
 # terminal status codes of the loops
 ST_OK, ST_GROUND, ST_NAN, ST_SPEED, ST_RATE = 0, 1, 2, 3, 4
@@ -287,11 +288,21 @@ def rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, xdot):
 
 
 @_jit
-def _joints_at(tau, cpos, cvel, ct, xa, act, bw, rl, jpos, jrate, xadot):
+def _joints_at(tau, cpos, cvel, ct, xa, act, bw, rl, p, jpos, jrate, xadot):
     """Joint angles/rates at time tau from the held command (pos + vel (tau - ct)), or the
-    actuator state xa driven by it (first-order lag with a rate limit)."""
+    actuator state xa driven by it (first-order lag with a rate limit). The extrapolated
+    command saturates at the joint limits p[P_LO:], p[P_HI:] (rate 0 there)."""
     for k in range(8):
         cmd = cpos[k] + cvel[k] * (tau - ct)
+        crate = cvel[k]
+        lo = p[P_LO + k]
+        hi = p[P_HI + k]
+        if cmd < lo:
+            cmd = lo
+            crate = 0.0
+        elif cmd > hi:
+            cmd = hi
+            crate = 0.0
         if act:
             rate = bw * (cmd - xa[k])
             if rate > rl:
@@ -303,7 +314,7 @@ def _joints_at(tau, cpos, cvel, ct, xa, act, bw, rl, jpos, jrate, xadot):
             xadot[k] = rate
         else:
             jpos[k] = cmd
-            jrate[k] = cvel[k]
+            jrate[k] = crate
             xadot[k] = 0.0
 
 
@@ -326,26 +337,26 @@ def rk4_step(x, xa, t, h, cpos, cvel, ct, act, bw, rl, p, r, c, dr, outer, dist,
     xt = np.empty(13)
     xat = np.empty(8)
     wtmp = np.empty(18)
-    _joints_at(t, cpos, cvel, ct, xa, act, bw, rl, jpos, jrate, a1)
+    _joints_at(t, cpos, cvel, ct, xa, act, bw, rl, p, jpos, jrate, a1)
     rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, k1)
     hh = 0.5 * h
     for i in range(13):
         xt[i] = x[i] + hh * k1[i]
     for i in range(8):
         xat[i] = xa[i] + hh * a1[i]
-    _joints_at(t + hh, cpos, cvel, ct, xat, act, bw, rl, jpos, jrate, a2)
+    _joints_at(t + hh, cpos, cvel, ct, xat, act, bw, rl, p, jpos, jrate, a2)
     rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k2)
     for i in range(13):
         xt[i] = x[i] + hh * k2[i]
     for i in range(8):
         xat[i] = xa[i] + hh * a2[i]
-    _joints_at(t + hh, cpos, cvel, ct, xat, act, bw, rl, jpos, jrate, a3)
+    _joints_at(t + hh, cpos, cvel, ct, xat, act, bw, rl, p, jpos, jrate, a3)
     rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k3)
     for i in range(13):
         xt[i] = x[i] + h * k3[i]
     for i in range(8):
         xat[i] = xa[i] + h * a3[i]
-    _joints_at(t + h, cpos, cvel, ct, xat, act, bw, rl, jpos, jrate, a4)
+    _joints_at(t + h, cpos, cvel, ct, xat, act, bw, rl, p, jpos, jrate, a4)
     rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k4)
     h6 = h / 6.0
     for i in range(13):

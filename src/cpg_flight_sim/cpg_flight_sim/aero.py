@@ -41,7 +41,8 @@ P_DK = 10  # 8 entries: cl_off, cl_amp, cl_fac, cl_ph, cd_off, cd_amp, cd_fac, c
 P_ROT, P_AERO, P_TWO, P_R1 = 18, 19, 20, 21
 P_MASS, P_G, P_I, P_IINV = 22, 23, 24, 33
 P_HOLD = 42  # 1.0: attitude held (omega and q frozen), forces only
-P_LEN = 43
+P_LO, P_HI = 43, 51  # joint angle limits (8 each) applied to the extrapolated command
+P_LEN = 59
 
 
 @dataclass(frozen=True)
@@ -59,8 +60,12 @@ class ModelData:
     outer: np.ndarray
 
     @staticmethod
-    def from_params(vp: VehicleParams, hold_attitude: bool = False) -> 'ModelData':
-        """Pack vp; hold_attitude freezes the attitude (a forces-only, translational run)."""
+    def from_params(vp: VehicleParams, hold_attitude: bool = False,
+                    joint_limits=None) -> 'ModelData':
+        """Pack vp; hold_attitude freezes the attitude (a forces-only, translational run).
+
+        joint_limits: (lower (8,), upper (8,)) [rad] that the joints saturate at between
+        commands (default: +-1e3 rad, i.e. none)."""
         w, a, dk = vp.wing, vp.aero, vp.aero.dickinson
         p = np.zeros(P_LEN)
         p[P_THETA_S] = w.stroke_plane_angle_rad
@@ -79,6 +84,9 @@ class ModelData:
         p[P_I:P_I + 9] = vp.inertia.reshape(-1)
         p[P_IINV:P_IINV + 9] = np.linalg.inv(vp.inertia).reshape(-1)
         p[P_HOLD] = 1.0 if hold_attitude else 0.0
+        lo, hi = (np.full(8, -1e3), np.full(8, 1e3)) if joint_limits is None else joint_limits
+        p[P_LO:P_LO + 8] = lo
+        p[P_HI:P_HI + 8] = hi
         r, c, dr = w.element_geometry()
         outer = ((r > w.fold_joint_radius_m) & w.two_segment).astype(float)
         for arr in (p, r, c, dr, outer):

@@ -137,12 +137,13 @@ class Simulator:
         if not (math.isfinite(self.h) and 1e-6 <= self.h <= 0.05):
             raise ValueError(f'step_s = {self.h} outside the accepted range [1e-6, 0.05] s')
         self.backend = backend
-        self.model = ModelData.from_params(config.vehicle, hold_attitude=hold_attitude)
+        lo, hi = config.joints.arrays()
+        self.joint_lower, self.joint_upper = lo, hi
+        self.model = ModelData.from_params(config.vehicle, hold_attitude=hold_attitude,
+                                           joint_limits=(lo, hi))
         self._m = (self.model.p, self.model.r, self.model.c, self.model.dr, self.model.outer)
         self._lim = np.array([config.sim.ground_altitude_m, config.sim.max_speed_m_s,
                               config.sim.max_rate_rad_s])
-        lo, hi = config.joints.arrays()
-        self.joint_lower, self.joint_upper = lo, hi
         act = config.actuator
         self._act = bool(act.enabled)
         self._bw = float(act.bandwidth_rad_s)
@@ -259,10 +260,16 @@ class Simulator:
         """Joint angles and rates (8,) at time t (default now) under the held command."""
         t = self.t if t is None else t
         if self._act:
-            cmd = self._cpos + self._cvel * (t - self._ct)
+            cmd, _ = self._saturate(self._cpos + self._cvel * (t - self._ct), self._cvel)
             rate = np.clip(self._bw * (cmd - self._xa), -self._rl, self._rl)
             return self._xa.copy(), rate
-        return self._cpos + self._cvel * (t - self._ct), self._cvel.copy()
+        return self._saturate(self._cpos + self._cvel * (t - self._ct), self._cvel)
+
+    def _saturate(self, pos, vel):
+        """The extrapolated command saturated at the joint limits (rate 0 where saturated)."""
+        out = (pos < self.joint_lower) | (pos > self.joint_upper)
+        return (np.clip(pos, self.joint_lower, self.joint_upper),
+                np.where(out, 0.0, vel))
 
     # ------------------------------------------------------------ stepping
     def step(self, positions=None, velocities=None, stamp: Optional[float] = None
@@ -409,11 +416,12 @@ class Simulator:
             x, xa = self._x, self._xa
 
             def jts(tau, xa_):
-                cmd = self._cpos + self._cvel * (tau - self._ct)
+                cmd, crate = self._saturate(self._cpos + self._cvel * (tau - self._ct),
+                                            self._cvel)
                 if self._act:
                     rate = np.clip(self._bw * (cmd - xa_), -self._rl, self._rl)
                     return xa_, rate, rate
-                return cmd, self._cvel, np.zeros(8)
+                return cmd, crate, np.zeros(8)
 
             def f(tau, x_, xa_):
                 jp, jr, ad = jts(tau, xa_)

@@ -463,3 +463,14 @@ def test_sim_options_from_yaml_section():
     assert cfg.sim == SimOptions(step_s=5e-4, ground_altitude_m=-1.0)
     x = state_from_initial(cfg.initial_state)
     assert x.shape == (13,) and math.isclose(np.linalg.norm(x[6:10]), 1.0)
+
+
+def test_extrapolated_command_saturates_at_the_joint_limit():
+    """A stale command's velocity extrapolation stops at the limit, like a servo end stop."""
+    for backend in ('compiled', 'numpy'):
+        sim = Simulator(VehicleConfig(), backend=backend, hold_attitude=True)
+        sim.set_command([1.5, 0, 0, 1.5, 0, 0], [10.0, 0, 0, 10.0, 0, 0])
+        sim.advance(100)
+        jp, jr = sim.joints()
+        assert jp[0] == pytest.approx(math.pi / 2) and jr[0] == 0.0
+        assert np.all(np.isfinite(sim.state))

@@ -228,8 +228,8 @@ def test_reset_service_and_lockstep_wait_report(harness):
 
 
 def test_realtime_watchdog_and_ground_event(harness):
-    h = harness(pacing='realtime', real_time_factor=5.0, command_timeout_s=0.05,
-                initial_position_ned_m=[0.0, 0.0, -1.0], initial_velocity_body_m_s=[0.0, 0.0,
+    h = harness(pacing='realtime', real_time_factor=5.0, command_timeout_s=0.02,
+                initial_position_ned_m=[0.0, 0.0, -10.0], initial_velocity_body_m_s=[0.0, 0.0,
                                                                                    0.0])
     h.wait_matched()
     h.pub.publish(joint_msg(0, *flap(0.0)))
