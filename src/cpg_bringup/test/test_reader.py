@@ -171,3 +171,21 @@ def test_writer_refuses_a_used_directory(tmp_path):
     with pytest.raises(FileExistsError, match='not empty'):
         BagWriter(tmp_path / 'x')
     shutil.rmtree(tmp_path / 'x')
+
+
+def test_cache_is_used_and_invalidated(tmp_path):
+    bag = tmp_path / 'c'
+    write_bag(bag, n=20)
+    first = load(bag)
+    assert (bag / '.reader_cache.pkl').is_file()
+    again = load(bag)
+    np.testing.assert_array_equal(again['/odom']['pose.pose.position.x'],
+                                  first['/odom']['pose.pose.position.x'])
+    assert list(load(bag, topics=['/imu'])) == ['/imu']
+    # the MCAP file changes (here: cut): the cache is not used
+    f = bag / 'c_0.mcap'
+    data = f.read_bytes()
+    f.write_bytes(data[:len(data) // 2])
+    cut = load(bag)
+    assert cut['/joint_commands'].truncated  # decoded again (the cached table was not)
+    assert len(load(bag, cache=False)['/joint_commands']) == len(cut['/joint_commands'])

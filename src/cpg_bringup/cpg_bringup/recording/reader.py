@@ -390,12 +390,62 @@ def _aligned(vals, rows, names_key) -> Tuple[Optional[np.ndarray], List[str]]:
 
 
 # -- API --------------------------------------------------------------------------------
-def load(path, topics: Optional[Iterable[str]] = None) -> Dict[str, Table]:
+CACHE_VERSION = 1
+
+
+def _cache_path(path: Path) -> Path:
+    return (path / '.reader_cache.pkl') if path.is_dir() else path.with_name(
+        path.name + '.reader_cache.pkl')
+
+
+def _cache_key(path: Path):
+    return [CACHE_VERSION] + [(f.name, f.stat().st_size, f.stat().st_mtime_ns)
+                              for f in mcap_files(path)]
+
+
+def load(path, topics: Optional[Iterable[str]] = None, cache: bool = True
+         ) -> Dict[str, Table]:
     """Load a recording into one Table per topic (see the module docstring for the rules).
 
     :param path: a bag directory (``metadata.yaml`` + ``*_N.mcap``) or one ``.mcap`` file.
     :param topics: topics to load (default: all).
+    :param cache: keep the decoded tables of the whole recording in
+        ``<bag>/.reader_cache.pkl`` (beside a lone ``.mcap`` file:
+        ``<file>.reader_cache.pkl``), valid while the MCAP files keep their size and
+        modification time; a later ``load`` of the same recording then takes a
+        fraction of a second. Decoding is about 60 us per message.
     """
+    path = Path(path)
+    wanted = list(topics) if topics is not None else None
+    if cache:
+        import pickle
+        cpath = _cache_path(path)
+        key = _cache_key(path)
+        try:
+            import zstandard
+            with open(cpath, 'rb') as f:
+                stored_key, tables = pickle.loads(
+                    zstandard.ZstdDecompressor().decompress(f.read()))
+            if stored_key == key:
+                return tables if wanted is None else {
+                    t: tables[t] for t in wanted if t in tables}
+        except Exception:  # absent, stale or unreadable: decode again
+            pass
+        if wanted is None:
+            tables = _load(path, None)
+            try:
+                tmp = cpath.with_name(cpath.name + f'.{os.getpid()}.tmp')
+                import zstandard
+                blob = pickle.dumps((key, tables), protocol=pickle.HIGHEST_PROTOCOL)
+                tmp.write_bytes(zstandard.ZstdCompressor(level=3).compress(blob))
+                os.replace(tmp, cpath)
+            except OSError:  # a read-only recording: no cache, no harm
+                pass
+            return tables
+    return _load(path, wanted)
+
+
+def _load(path: Path, topics) -> Dict[str, Table]:
     flag = _Truncated()
     rows: Dict[str, List[dict]] = {}
     logs: Dict[str, List[int]] = {}
