@@ -270,3 +270,52 @@ def test_lockstep_long_promise_does_not_block_the_node(harness_factory):
     assert h.spin(3.0, lambda: h.node.stats['rejected_cpg_parameters'] == 1)
     res = h.node.set_parameters([Parameter('frequency_hz', value=5.0)])
     assert res[0].successful
+
+
+def received(h, since=0):
+    """Stamps (relative to the first, exact in ns), positions, velocities."""
+    ns = np.array([stamp_ns(m) for m in h.cmds[since:]], dtype=np.int64)
+    t = (ns - ns[0]) * 1e-9
+    pos = np.array([m.position for m in h.cmds[since:]])
+    vel = np.array([m.velocity for m in h.cmds[since:]])
+    return t, pos, vel
+
+
+def spin_cpg_time(h, seconds):
+    """Spin until commands covering `seconds` more of the CPG's time have arrived."""
+    target = h.node._t_ns + int(seconds * 1e9)
+    assert h.spin(3 * seconds + 5, lambda: h.cmds and stamp_ns(h.cmds[-1]) >= target)
+
+
+def test_sigma_switch_and_split_cycle_through_set_parameters(harness_factory):
+    h = harness_factory(seed=-1, clock_timer_period_s=0.005)
+    assert h.spin(3.0, lambda: len(h.cmds) > 10)
+    bias = np.radians([0, 0, -5, 0, 0, -5])
+    # Gliding: every joint comes to rest at its bias.
+    assert h.node.set_parameters([Parameter('sigma', value=-1.0)])[0].successful
+    n0 = len(h.cmds)
+    spin_cpg_time(h, 2.5)
+    t, pos, vel = received(h, n0)
+    assert np.all(np.abs(pos[-1] - bias) < 1e-8) and np.all(np.abs(vel[-1]) < 1e-6)
+    # Flapping again: amplitude back, with no jump anywhere in the commands.
+    assert h.node.set_parameters([Parameter('sigma', value=1.0)])[0].successful
+    spin_cpg_time(h, 3.0)
+    t, pos, vel = received(h, n0)
+    assert np.all(np.diff(t) == pytest.approx(1e-3, abs=1e-9))
+    dt = np.diff(t)[:, None]
+    assert np.all(np.abs(np.diff(pos, axis=0)) <= 2 * np.abs(vel).max(axis=0) * dt + 1e-9)
+    last = pos[t > t[-1] - 0.5]
+    assert np.ptp(last[:, 0]) / 2 == pytest.approx(math.radians(50), rel=0.01)
+    # Split-cycle, Eq. (3): period 2 pi / omega from the commands' mid-stroke crossings.
+    omega = 2 * math.pi * 9.0
+    assert h.node.set_parameters([Parameter('split_cycle_delta_rad_s',
+                                            value=0.2 * omega)])[0].successful
+    n1 = len(h.cmds)
+    spin_cpg_time(h, 2.0)
+    t, pos, _ = received(h, n1)
+    y = pos[t > t[0] + 0.5, 0]
+    tt = t[t > t[0] + 0.5]
+    k = np.where((y[:-1] < 0) & (y[1:] >= 0))[0]
+    tc = tt[k] - y[k] * (tt[k + 1] - tt[k]) / (y[k + 1] - y[k])
+    period = (tc[-1] - tc[0]) / (len(tc) - 1)
+    assert period == pytest.approx(2 * math.pi / omega, rel=1e-5)

@@ -72,7 +72,10 @@ class Process:
 
 
 def series(cmds, t_from):
-    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in cmds])
+    """Times relative to the first command's stamp (exact integer ns), positions."""
+    ns = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in cmds],
+                  dtype=np.int64)
+    t = (ns - ns[0]) * 1e-9
     pos = np.array([m.position for m in cmds])
     sel = t >= t_from
     return t[sel], pos[sel]
@@ -84,8 +87,7 @@ def test_installed_node_locks_and_obeys_set_parameters():
         assert proc.spin(10.0, lambda: len(proc.cmds) > 0), 'no joint_commands'
         assert list(proc.cmds[0].name) == list(JOINTS_ONE_SEGMENT)
         proc.spin(5.0)
-        t, pos = series(proc.cmds, 0.0)
-        t, pos = series(proc.cmds, t[0] + 3.0)          # a few seconds after start
+        t, pos = series(proc.cmds, 3.0)                 # a few seconds after start
         assert t[-1] - t[0] > 1.5
         g = configuration_a()
         omega = 2 * math.pi * 9.0
@@ -116,8 +118,7 @@ def test_installed_node_locks_and_obeys_set_parameters():
         assert [v.double_value for v in got.values] == [7.0, 0.0]
         n0 = len(proc.cmds)
         proc.spin(2.5)
-        t, pos = series(proc.cmds[n0:], 0.0)
-        t, pos = series(proc.cmds[n0:], t[0] + 1.0)
+        t, pos = series(proc.cmds[n0:], 1.0)
         _, amp, _ = fundamental(t, pos[:, 0], 2 * math.pi * 7.0)
         assert math.degrees(amp) == pytest.approx(50.0, rel=0.01)   # now at 7 Hz
         assert proc.states and proc.states[-1].frequency_hz == 7.0
