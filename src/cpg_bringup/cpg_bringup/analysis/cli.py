@@ -103,6 +103,7 @@ def load_log(args) -> FlightLog:
         from .synthetic import synthetic_flight
         log = synthetic_flight()
     if getattr(args, 'save_npz', None) is not None:
+        args.save_npz.parent.mkdir(parents=True, exist_ok=True)
         log.save_npz(args.save_npz)
     return log
 

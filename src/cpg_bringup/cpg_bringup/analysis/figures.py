@@ -55,6 +55,15 @@ def _events(ax, events, label: bool = False, t_range=None) -> None:
                         fontsize=7, color='0.3')
 
 
+def _break_wraps(y_deg):
+    """Wrapped angle [deg] with NaN at the +-180 deg jumps, so no vertical lines are drawn."""
+    y = np.array(y_deg, float)
+    if len(y) > 1:
+        jump = np.abs(np.diff(y)) > 180.0
+        y[1:][jump] = np.nan
+    return y
+
+
 def _no_data(ax, what: str) -> None:
     ax.text(0.5, 0.5, f'no {what} in this log', transform=ax.transAxes, ha='center',
             va='center', color='0.4')
@@ -102,14 +111,15 @@ def body_states(log: FlightLog, path, title: str = 'Body states', t_range=None) 
     ax.set_ylabel('altitude -z [m]')
     ax.set_title('altitude')
     ax = axs[0, 2]
-    ax.plot(t, log.body_angle_of_attack[m] * _DEG, color='tab:purple', lw=0.8)
+    ax.plot(t, _break_wraps(log.body_angle_of_attack[m] * _DEG), color='tab:purple', lw=0.8)
     ax.set_ylabel('body angle of attack [deg]')
     ax.set_title('body AoA = atan2(w, u)')
     euler = log.euler[m].copy()
     euler[:, 2] = log.yaw_unwrapped()[m]
     for j, (name, sym) in enumerate((('roll', 'phi'), ('pitch', 'theta'), ('yaw', 'psi'))):
         ax = axs[1, j]
-        ax.plot(t, euler[:, j] * _DEG, color='tab:blue', lw=0.8)
+        y = euler[:, j] * _DEG
+        ax.plot(t, y if j == 2 else _break_wraps(y), color='tab:blue', lw=0.8)
         ax.set_ylabel(f'{name} {sym} [deg]')
         ax.set_title(name + (' (unwrapped)' if j == 2 else ''))
     for j, name in enumerate(('roll rate p', 'pitch rate q', 'yaw rate r')):
@@ -201,7 +211,7 @@ def cpg_outputs(log: FlightLog, path, title: str = 'CPG outputs', zoom=None) -> 
             ax2.set_ylim(-1.2, 1.2)
             h2, l2 = ax2.get_legend_handles_labels()
             handles, labels = handles + h2, labels + l2
-        ax.legend(handles, labels, fontsize=7, loc='upper left', ncol=2)
+        ax.legend(handles, labels, fontsize=7, loc='best', ncol=2)
     else:
         _no_data(ax, 'controller parameters')
     ax.set_title('CPG parameters from the controller')
