@@ -418,7 +418,12 @@ def default_vehicle_config_path() -> Optional[Path]:
         candidates.append(parent / 'config' / 'vehicle.yaml')
         if (parent / '.git').exists():
             break
-    candidates.append(here.parent.parent / 'config' / 'vehicle.yaml')
+    try:  # an installed package's share copy (no ROS client library needed)
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory('cpg_flight_sim')) / 'config'
+                          / 'vehicle.yaml')
+    except Exception:  # noqa: BLE001 - not installed, or no ament index
+        pass
     for c in candidates:
         if c.is_file():
             return c

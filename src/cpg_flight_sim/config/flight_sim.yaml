@@ -1,0 +1,1 @@
+../../../config/flight_sim.yaml
