@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import fundamental, wrap
+from cpg_network_testing import fundamental, wrap
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient

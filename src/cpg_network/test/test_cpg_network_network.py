@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import fundamental, run, wrap
+from cpg_network_testing import fundamental, run, wrap
 
 from cpg_network.graph import configuration_a, two_segment_wing
 from cpg_network.network import CpgNetwork, CpgParameters, NetworkConfig, from_flat, to_flat

@@ -1,4 +1,5 @@
-"""Shared helpers for the cpg_network tests (plain functions, imported by the tests)."""
+"""Shared helpers for the cpg_network tests (a uniquely named module, not a conftest: the
+workspace runs every package's tests in one pytest process)."""
 import math
 
 import numpy as np

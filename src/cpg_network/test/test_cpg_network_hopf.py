@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import crossing_times, fundamental, run
+from cpg_network_testing import crossing_times, fundamental, run
 
 from cpg_network.graph import CpgGraph
 from cpg_network.hopf import half_cycle_durations, hopf_rhs, split_cycle_sigma
