@@ -107,3 +107,16 @@ def test_progress_bar_tty_mode_shows_eta_for_simulated_time():
     assert 'ETA' in bar.text() and '0.5/2' in bar.text() and '25%' in bar.text()
     bar.close()
     assert buf.getvalue().count('\r') >= 2 and buf.getvalue().endswith('\n')
+
+
+def test_analysis_modules_import_no_rclpy_and_no_pyplot():
+    import subprocess
+    import sys
+    code = ('import sys\n'
+            'from cpg_bringup.analysis import cli, figures, metrics, progress, '
+            'slow_dynamics, sweep, synthetic\n'
+            'bad = [m for m in ("rclpy", "matplotlib.pyplot") if m in sys.modules]\n'
+            'print(",".join(bad))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == ''
