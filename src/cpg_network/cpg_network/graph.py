@@ -54,6 +54,11 @@ def wrap_angle(x):
     return np.pi - np.mod(np.pi - np.asarray(x, dtype=float), 2.0 * np.pi)
 
 
+def _wrap(x: float) -> float:
+    """wrap_angle for a Python float."""
+    return math.pi - (math.pi - x) % (2.0 * math.pi)
+
+
 @dataclass(frozen=True)
 class Edge:
     """Directed edge j -> i: oscillator `i` hears `j` and leads it by `delta_rad` (Delta_ij)."""
@@ -75,12 +80,17 @@ class CpgGraph:
     edges: tuple[Edge, ...]
     name: str = 'graph'
     _index: dict = field(init=False, repr=False, compare=False)
+    _edge_pos: dict = field(init=False, repr=False, compare=False)
+    _bfs: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, 'joints', tuple(str(j) for j in self.joints))
         object.__setattr__(self, 'edges', tuple(self.edges))
         self._validate_structure()
         object.__setattr__(self, '_index', {name: n for n, name in enumerate(self.joints)})
+        object.__setattr__(self, '_edge_pos',
+                           {(e.i, e.j): m for m, e in enumerate(self.edges)})
+        object.__setattr__(self, '_bfs', _spanning_forest(self))
         check_offsets(self, [e.delta_rad for e in self.edges])
 
     # -- structure -------------------------------------------------------------------
@@ -137,10 +147,7 @@ class CpgGraph:
 
     def edge_index(self, i: str, j: str) -> int | None:
         """Index of edge (i hears j), or None."""
-        for n, e in enumerate(self.edges):
-            if e.i == i and e.j == j:
-                return n
-        return None
+        return self._edge_pos.get((i, j))
 
     @property
     def offset_keys(self) -> tuple[tuple[str, str], ...]:
@@ -182,7 +189,7 @@ class CpgGraph:
             for idx, val in ((n, value), (m, -value)):
                 if idx is None:
                     continue
-                if idx in given and abs(float(wrap_angle(given[idx] - val))) > TOLERANCE_RAD:
+                if idx in given and abs(_wrap(given[idx] - val)) > TOLERANCE_RAD:
                     e = self.edges[idx]
                     raise ValueError(
                         f'phase offsets for the pair ({e.i}, {e.j}) disagree: Delta_ij must '
@@ -232,7 +239,21 @@ def _components(joints, edges):
 
 
 def _spanning_potentials(graph: CpgGraph, offs: np.ndarray):
-    """BFS spanning forest over the undirected multigraph; returns (phi, parent, tree_links)."""
+    """Potentials on the cached spanning forest; returns (phi, parent, tree_links)."""
+    order, parent, tree = graph._bfs
+    phi = np.zeros(len(graph.joints))
+    for a, b, m, s in order:
+        phi[a] = phi[b] + s * offs[m]
+    return phi, parent, tree
+
+
+def _spanning_forest(graph: CpgGraph):
+    """BFS spanning forest of the undirected multigraph (one link per directed edge).
+
+    Returns (order, parent, tree): order lists (node, its tree parent, link, sign) in
+    discovery order (phi[node] = phi[parent] + sign * Delta[link]); parent[node] is
+    (parent, link) or None for a root; tree is the set of tree links.
+    """
     n = len(graph.joints)
     idx = {name: k for k, name in enumerate(graph.joints)}
     # Undirected adjacency: link per directed edge; traversing from j to i adds Delta_ij.
@@ -241,23 +262,25 @@ def _spanning_potentials(graph: CpgGraph, offs: np.ndarray):
         a, b = idx[e.i], idx[e.j]
         adj[b].append((a, m, +1))   # phi_a = phi_b + Delta
         adj[a].append((b, m, -1))   # phi_b = phi_a - Delta
-    phi = np.full(n, np.nan)
+    seen = [False] * n
     parent = [None] * n          # (parent node, link)
     tree = set()
+    order = []
     for root in range(n):
-        if not np.isnan(phi[root]):
+        if seen[root]:
             continue
-        phi[root] = 0.0
+        seen[root] = True
         queue = deque([root])
         while queue:
             b = queue.popleft()
             for a, m, s in adj[b]:
-                if np.isnan(phi[a]):
-                    phi[a] = phi[b] + s * offs[m]
+                if not seen[a]:
+                    seen[a] = True
                     parent[a] = (b, m)
                     tree.add(m)
+                    order.append((a, b, m, s))
                     queue.append(a)
-    return phi, parent, tree
+    return order, parent, frozenset(tree)
 
 
 def _path_to_root(parent, node):
@@ -276,11 +299,11 @@ def check_offsets(graph: CpgGraph, edge_offsets: Sequence[float]) -> None:
                          f'{len(graph.edges)} edges of graph {graph.name!r}')
     if not np.all(np.isfinite(offs)):
         raise ValueError('phase offsets must be finite (NaN or inf given)')
-    pos = {(e.i, e.j): m for m, e in enumerate(graph.edges)}
+    pos = graph._edge_pos
     for m, e in enumerate(graph.edges):
         r = pos.get((e.j, e.i))
         if r is not None and r > m:
-            err = float(wrap_angle(offs[m] + offs[r]))
+            err = _wrap(float(offs[m] + offs[r]))
             if abs(err) > TOLERANCE_RAD:
                 raise ValueError(
                     f'graph {graph.name!r}: bidirectional pair ({e.i}, {e.j}) is not '
@@ -298,7 +321,7 @@ def check_offsets(graph: CpgGraph, edge_offsets: Sequence[float]) -> None:
             continue    # The 2-cycle of a pair: checked above.
         pairs_done.add(frozenset((e.i, e.j)))
         a, b = graph.index(e.i), graph.index(e.j)
-        err = float(wrap_angle(phi[a] - phi[b] - offs[m]))
+        err = _wrap(float(phi[a] - phi[b] - offs[m]))
         if abs(err) > TOLERANCE_RAD:
             pa, pb = _path_to_root(parent, a), _path_to_root(parent, b)
             common = next(n for n in pa if n in pb)

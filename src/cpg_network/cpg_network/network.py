@@ -288,6 +288,9 @@ class CpgNetwork:
         self._n = n
         self._hear = np.array([graph.index(e.i) for e in graph.edges], dtype=int)
         self._heard = np.array([graph.index(e.j) for e in graph.edges], dtype=int)
+        # Matrix positions of each edge's 2x2 block, entries (00, 01, 10, 11).
+        self._blk_rows = (2 * self._hear[:, None] + np.array([0, 0, 1, 1])).ravel()
+        self._blk_cols = (2 * self._heard[:, None] + np.array([0, 1, 0, 1])).ravel()
         patterns = dict(patterns or {})
         unknown = sorted(set(patterns) - set(graph.joints))
         if unknown:
@@ -343,10 +346,10 @@ class CpgNetwork:
         ratio = self._rho[self._hear] / self._rho[self._heard]
         c, s = np.cos(offs), np.sin(offs)
         self._ratio, self._cos, self._sin = ratio, c, s
-        for e in range(len(offs)):
-            i, j = self._hear[e], self._heard[e]
-            a0[2 * i:2 * i + 2, 2 * j:2 * j + 2] += k * ratio[e] * np.array([[c[e], -s[e]],
-                                                                            [s[e], c[e]]])
+        # Blocks k ratio_e R(Delta_e) at (i, j) for every edge e, in one scatter-add.
+        kr = k * ratio
+        np.add.at(a0, (self._blk_rows, self._blk_cols),
+                  np.stack([kr * c, -kr * s, kr * s, kr * c], axis=1).ravel())
         self._a0 = a0
         self._rot_rows = np.arange(n) * 2
         self._a_matrix = None
