@@ -93,3 +93,32 @@ def test_slow_dynamics_and_sweep_figures(tmp_path):
                                signals=[('u', 'forward velocity u', 'm/s', 1.0),
                                         ('theta', 'pitch', 'deg', 180 / math.pi)])
     assert_png(out)
+
+
+def bias_point(point):
+    """A stand-in for one flight of the Fig. 9 sweep: eigenvalues that move with the bias."""
+    b = point['bias']
+    t = np.arange(0.0, 8.0, 2e-3)
+    lam = complex(-0.5 - b, 2.0 + b)
+    slow = np.where(t >= 1.0, sd.second_order_response(t, 1.0, b, [lam, lam.conjugate()],
+                                                       [0.3, 0.3]), b + 0.6)
+    y = slow + 0.2 * np.sin(2 * np.pi * 8 * t)
+    if b > 0.25:
+        raise RuntimeError('this flight diverged')  # a failed sweep point
+    st = sd.per_wingbeat(t, y, frequency_hz=8.0)
+    return {'u': {k: f.to_dict() for k, f in sd.fit_wingbeat_sets(st, 1.0).items()}}
+
+
+def test_fig9_sweep_end_to_end(tmp_path):
+    from cpg_bringup.analysis.sweep import run_sweep
+    bias = [0.0, 0.1, 0.2, 0.3]
+    res = run_sweep(bias_point, [{'bias': b} for b in bias], tmp_path / 'cache', workers=2,
+                    progress=False)
+    assert 'diverged' in res[3]['error']
+    for b, r in zip(bias[:3], res[:3]):
+        lam = complex(-0.5 - b, 2.0 + b)
+        got = complex(*r['u']['mean']['eigenvalues'][0])
+        assert abs(got - lam) / abs(lam) < 1e-3
+    out = fg.sweep_eigenvalues(bias, res, tmp_path / 'fig9.png',
+                               signals=[('u', 'forward velocity u', 'm/s', 1.0)])
+    assert_png(out)

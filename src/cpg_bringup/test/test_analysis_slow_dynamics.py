@@ -177,3 +177,33 @@ def test_extrema_of_a_coarsely_sampled_wingbeat_are_refined():
     assert np.abs(st.max - 1.5).max() < 2e-3
     assert np.abs(st.min - 0.5).max() < 2e-3
     assert np.abs(st.mean - 1.0).max() < 1e-4
+
+
+def test_schedule_to_scenario_timeline():
+    sched = sd.InputSchedule.random(np.random.default_rng(4), [0.1, 0.3, 0.2], 2.0, 3.0,
+                                    kinds=('ramp',), ramp_s=(0.5, 1.0))
+    tl = sched.to_timeline('bias_lead_lag', deg=True)
+    assert [e['t'] for e in tl] == [c.t_start for c in sched.changes]
+    assert tl[0]['set'] == {'bias_lead_lag_deg': pytest.approx(np.degrees(0.3))}
+    assert all(0.5 <= e['ramp_s'] <= 1.0 for e in tl)
+    step = sd.InputSchedule.step(1.0, 9.0, 10.0).to_timeline('frequency_hz')
+    assert step == [{'t': 1.0, 'label': 'frequency_hz step', 'set': {'frequency_hz': 10.0}}]
+
+
+def test_fit_flight_signal_on_a_log():
+    from cpg_bringup.analysis.synthetic import synthetic_flight
+    log = synthetic_flight(duration_s=4.0, dt_s=0.004, yaw_rate_rad_s=0.0)
+    # give the forward speed a known second-order response after t = 1 s
+    lam = complex(-1.0, 3.0)
+    bump = sd.second_order_response(log.t, 1.0, 0.0, [lam, lam.conjugate()], [0.2, 0.2])
+    log.velocity_body[:, 0] += np.where(log.t >= 1.0, bump, 0.4)
+    res = sd.fit_flight_signal(log, 'u', 1.0)
+    assert res['beats_from'] == 'right_flap joint command'
+    mean = res['fits']['mean']
+    assert mean.success, mean.reason
+    assert rel_err(mean, (lam, lam.conjugate())) < 0.01
+    d = sd.fits_to_dict(res)
+    json.dumps(d)
+    assert d['n_beats'] == len(res['stats'])
+    with pytest.raises(ValueError, match='unknown signal'):
+        sd.fit_flight_signal(log, 'nope', 1.0)

@@ -16,32 +16,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 import sys
 
 import numpy as np
 
 from ..flightlog import FlightLog
+from . import slow_dynamics as sd
 
-SIGNALS = {
-    # name: (function of the log -> (t, y), label, unit, display scale)
-    'u': (lambda g: (g.t, g.velocity_body[:, 0]), 'forward velocity u', 'm/s', 1.0),
-    'v': (lambda g: (g.t, g.velocity_body[:, 1]), 'lateral velocity v', 'm/s', 1.0),
-    'w': (lambda g: (g.t, g.velocity_body[:, 2]), 'vertical velocity w (body, down)', 'm/s',
-          1.0),
-    'speed': (lambda g: (g.t, g.speed), 'speed', 'm/s', 1.0),
-    'altitude': (lambda g: (g.t, g.altitude), 'altitude', 'm', 1.0),
-    'climb_rate': (lambda g: (g.t, g.climb_rate), 'climb rate', 'm/s', 1.0),
-    'roll': (lambda g: (g.t, g.euler[:, 0]), 'roll', 'deg', 180 / math.pi),
-    'pitch': (lambda g: (g.t, g.euler[:, 1]), 'pitch angle', 'deg', 180 / math.pi),
-    'yaw': (lambda g: (g.t, g.yaw_unwrapped()), 'yaw (unwrapped)', 'deg', 180 / math.pi),
-    'p': (lambda g: (g.t, g.rates_body[:, 0]), 'roll rate p', 'deg/s', 180 / math.pi),
-    'q': (lambda g: (g.t, g.rates_body[:, 1]), 'pitch rate q', 'deg/s', 180 / math.pi),
-    'r': (lambda g: (g.t, g.rates_body[:, 2]), 'yaw rate r', 'deg/s', 180 / math.pi),
-    'aoa': (lambda g: (g.t, g.body_angle_of_attack), 'body angle of attack', 'deg',
-            180 / math.pi),
-}
+SIGNALS = sd.LOG_SIGNALS
 
 
 def _span(text: str):
@@ -152,11 +135,10 @@ def cmd_metrics(args) -> int:
 
 
 def _signal(log: FlightLog, name: str):
-    if name not in SIGNALS:
-        raise SystemExit(f'unknown signal {name!r}; choose from {", ".join(SIGNALS)}')
-    fn, label, unit, scale = SIGNALS[name]
-    t, y = fn(log)
-    return np.asarray(t, float), np.asarray(y, float), label, unit, scale
+    try:
+        return sd.log_signal(log, name)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
 
 
 def _event_time(log: FlightLog, label: str) -> float:
@@ -169,23 +151,15 @@ def _event_time(log: FlightLog, label: str) -> float:
 
 def cmd_fit(args) -> int:
     from . import figures as fg
-    from . import slow_dynamics as sd
     log = load_log(args)
     t, y, label, unit, scale = _signal(log, args.signal)
     t0 = args.t0 if args.t0 is not None else _event_time(log, args.event)
-    if args.beats == 'flap' and len(log.joint_t) and 'right_flap' in log.joint_names:
-        stats = sd.per_wingbeat(t, y, flap=log.joint('right_flap'), flap_t=log.joint_t)
-        source = 'right_flap joint command'
-    elif len(log.param_t) and len(log.frequency_hz):
-        stats = sd.per_wingbeat(t, y, frequency_hz=log.frequency_hz, freq_t=log.param_t)
-        source = 'commanded frequency'
-    else:
-        raise SystemExit('the log has neither the flap joint nor the commanded frequency')
-    if args.t1 is not None:
-        keep = stats.t_end <= args.t1
-        stats = sd.WingbeatStats(*(getattr(stats, f)[keep] for f in (
-            't', 't_start', 't_end', 'max', 'min', 'mean', 't_max', 't_min')))
-    fits = sd.fit_wingbeat_sets(stats, t0, r2_min=args.r2_min)
+    try:
+        res = sd.fit_flight_signal(log, args.signal, t0, t1=args.t1, beats=args.beats,
+                                   r2_min=args.r2_min)
+    except ValueError as exc:
+        raise SystemExit(f'cpg_analysis fit: {exc}') from None
+    stats, fits, source = res['stats'], res['fits'], res['beats_from']
     out = args.out
     png = fg.slow_dynamics_fit(t, y, stats, fits, out / f'fit_{args.signal}.png', t0,
                                ylabel=f'{label} [{unit}]', scale=scale,
@@ -203,7 +177,6 @@ def cmd_fit(args) -> int:
 
 
 def cmd_spectra(args) -> int:
-    from . import slow_dynamics as sd
     log = load_log(args)
     t, y, label, unit, scale = _signal(log, args.signal)
     r = sd.before_after(t, y, args.before, args.after, n_peaks=args.peaks)

@@ -616,12 +616,21 @@ def sweep_eigenvalues(bias, results, path, signals=None,
     bias (nb,): the swept values (rad by default; shown times `bias_scale`).
     results: {signal_key: [per-bias entry]} where an entry is
     {'max': fit, 'min': fit, 'mean': fit} (SecondOrderFit or dicts), or
-    {'error': ...} / None for a sweep point that failed.
+    {'error': ...} / None for a sweep point that failed; or directly the list
+    `run_sweep` returns, one {signal_key: {'max': ..., ...}} or {'error': ...} per bias.
     signals: [(key, label, unit, scale)] in column order; default every key
     with no unit. Failed fits are drawn as crosses at their (untrusted) values;
     failed sweep points as grey bands.
     """
     bias = np.asarray(bias, float) * bias_scale
+    if isinstance(results, (list, tuple)):
+        # run_sweep's list: one {signal: {set: fit}} (or {'error': ...}) per bias
+        keys = []
+        for r in results:
+            if isinstance(r, dict) and 'error' not in r:
+                keys += [k for k in r if isinstance(r[k], dict) and k not in keys]
+        results = {k: [r if (r is None or 'error' in r) else r.get(k) for r in results]
+                   for k in keys}
     if signals is None:
         signals = [(k, k, '', 1.0) for k in results]
     ncol = len(signals)

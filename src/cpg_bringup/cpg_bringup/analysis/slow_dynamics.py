@@ -477,6 +477,25 @@ class InputSchedule:
         return {'name': self.name, 'initial': self.initial,
                 'changes': [c.to_dict() for c in self.changes]}
 
+    def to_timeline(self, setting: str, deg: bool = False, label: str = '') -> list:
+        """The changes as scenario timeline events (config/scenarios format).
+
+        Each change becomes ``{'t', 'label', 'ramp_s', 'set': {setting: value}}``
+        (`ramp_s` only for ramps). With deg, values are in rad here and written
+        in degrees under ``<setting>_deg``, as the scenario files take angles.
+        The initial value belongs in the scenario's `settings`.
+        """
+        key = f'{setting}_deg' if deg else setting
+        out = []
+        for c in self.changes:
+            v = math.degrees(c.value_after) if deg else c.value_after
+            ev = {'t': float(c.t_start), 'label': label or f'{setting} {c.kind}',
+                  'set': {key: float(v)}}
+            if c.kind == 'ramp':
+                ev['ramp_s'] = float(c.duration_s)
+            out.append(ev)
+        return out
+
 
 def _draw_duration(rng, lo, hi) -> float:
     if not isinstance(rng, np.random.Generator):
@@ -815,3 +834,73 @@ def second_order_response(t, t0, y_ss, eigenvalues, coefficients) -> np.ndarray:
     for lam, c in zip(eigenvalues, coefficients):
         out = out + c * np.exp(lam * tau)
     return out.real
+
+
+# --------------------------------------------------------------------------------------
+# On a FlightLog
+# --------------------------------------------------------------------------------------
+
+#: Signals of a FlightLog by name: name -> (log -> (t, y) in SI, label, display unit, scale).
+LOG_SIGNALS = {
+    'u': (lambda g: (g.t, g.velocity_body[:, 0]), 'forward velocity u', 'm/s', 1.0),
+    'v': (lambda g: (g.t, g.velocity_body[:, 1]), 'lateral velocity v', 'm/s', 1.0),
+    'w': (lambda g: (g.t, g.velocity_body[:, 2]), 'vertical velocity w (body, down)', 'm/s',
+          1.0),
+    'speed': (lambda g: (g.t, g.speed), 'speed', 'm/s', 1.0),
+    'altitude': (lambda g: (g.t, g.altitude), 'altitude', 'm', 1.0),
+    'climb_rate': (lambda g: (g.t, g.climb_rate), 'climb rate', 'm/s', 1.0),
+    'roll': (lambda g: (g.t, g.euler[:, 0]), 'roll', 'deg', 180 / math.pi),
+    'pitch': (lambda g: (g.t, g.euler[:, 1]), 'pitch angle', 'deg', 180 / math.pi),
+    'yaw': (lambda g: (g.t, g.yaw_unwrapped()), 'yaw (unwrapped)', 'deg', 180 / math.pi),
+    'p': (lambda g: (g.t, g.rates_body[:, 0]), 'roll rate p', 'deg/s', 180 / math.pi),
+    'q': (lambda g: (g.t, g.rates_body[:, 1]), 'pitch rate q', 'deg/s', 180 / math.pi),
+    'r': (lambda g: (g.t, g.rates_body[:, 2]), 'yaw rate r', 'deg/s', 180 / math.pi),
+    'aoa': (lambda g: (g.t, g.body_angle_of_attack), 'body angle of attack', 'deg',
+            180 / math.pi),
+}
+
+
+def log_signal(log, name: str):
+    """(t, y, label, unit, scale) of a named FlightLog signal (see LOG_SIGNALS); y in SI."""
+    if name not in LOG_SIGNALS:
+        raise ValueError(f'unknown signal {name!r}; choose from {", ".join(LOG_SIGNALS)}')
+    fn, label, unit, scale = LOG_SIGNALS[name]
+    t, y = fn(log)
+    return np.asarray(t, float), np.asarray(y, float), label, unit, scale
+
+
+def fit_flight_signal(log, signal: str, t0: float, t1: float | None = None,
+                      beats: str = 'flap', **fit_kw) -> dict:
+    """Section IV on one signal of a flight: per-wingbeat max/min/mean and their fits.
+
+    beats: 'flap' (boundaries from the right_flap joint command, falling back to
+    the commanded frequency if the log has no joints) or 'frequency'. Beats
+    ending after t1 are dropped. Returns {'stats': WingbeatStats,
+    'fits': {'max'|'min'|'mean': SecondOrderFit}, 'beats_from': str, 't0': t0,
+    'signal': signal}; `fits_to_dict(result)` makes it JSON for a sweep result.
+    """
+    t, y, *_ = log_signal(log, signal)
+    if beats not in ('flap', 'frequency'):
+        raise ValueError(f"beats={beats!r}: expected 'flap' or 'frequency'")
+    if beats == 'flap' and len(log.joint_t) and 'right_flap' in log.joint_names:
+        stats = per_wingbeat(t, y, flap=log.joint('right_flap'), flap_t=log.joint_t)
+        source = 'right_flap joint command'
+    elif len(log.param_t) and len(log.frequency_hz):
+        stats = per_wingbeat(t, y, frequency_hz=log.frequency_hz, freq_t=log.param_t)
+        source = 'commanded frequency'
+    else:
+        raise ValueError('the log has neither the flap joint nor the commanded frequency')
+    if t1 is not None:
+        keep = stats.t_end <= t1
+        stats = WingbeatStats(*(getattr(stats, f)[keep] for f in (
+            't', 't_start', 't_end', 'max', 'min', 'mean', 't_max', 't_min')))
+    return {'stats': stats, 'fits': fit_wingbeat_sets(stats, t0, **fit_kw),
+            'beats_from': source, 't0': float(t0), 'signal': signal}
+
+
+def fits_to_dict(result: dict) -> dict:
+    """JSON form of `fit_flight_signal`'s result: {'max'|'min'|'mean': fit dict, ...}."""
+    out = {k: f.to_dict() for k, f in result['fits'].items()}
+    out['n_beats'] = int(len(result['stats']))
+    out['beats_from'] = result['beats_from']
+    return out
