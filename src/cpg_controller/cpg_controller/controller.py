@@ -16,9 +16,12 @@ Laws (each gain is a field of `ControllerSettings`; angles in rad):
 * Lateral, symmetry breaking of the pitch phase (Eq. 20):
   Delta_65 = Delta + delta, Delta_21 = Delta - delta.
 * Lateral, lead-lag amplitude breaking for yaw damping (Section III):
-  rho_3 = rho_ll + dr, rho_7 = rho_ll - dr with dr = k_r r (+ k_phi phi + k_p p,
-  roll terms that go beyond the paper; zero unless set), switched by
-  `yaw_damping`.
+  rho_3 = rho_ll + dr, rho_7 = rho_ll - dr with dr = k_r r, switched by
+  `yaw_damping`. Beyond the paper, `roll_hold` adds roll feedback to the same
+  amplitude difference: dr += k_phi (phi - phi_ref) + k_phi_i int (phi - phi_ref) + k_p p.
+  A banked turn is flown by moving phi_ref (the paper's turn has no roll loop;
+  MODEL-NOTES and our Floquet analysis find straight flight laterally unstable
+  without one).
 * Gliding (sigma = -1): PID on the lead-lag bias from the body pitch error and on
   the flapping-angle bias from the flight-path-angle error; integral-only on the
   wing pitch bias from the wing angle-of-attack error, for a constant wing angle
@@ -140,7 +143,9 @@ class ControllerSettings:
     asym_delta: float = 0.0            # delta of Eq. 20 [rad]
     yaw_damping: bool = True
     k_r: float = 0.0                   # lead-lag amplitude difference per yaw rate [rad/(rad/s)]
-    k_phi: float = 0.0                 # ... per roll angle [rad/rad] (beyond the paper)
+    roll_hold: bool = True             # roll feedback into the lead-lag amplitude (beyond the paper)
+    k_phi: float = 0.0                 # ... per roll error [rad/rad] (beyond the paper)
+    k_phi_i: float = 0.0               # ... per integrated roll error [rad/(rad s)]
     k_p: float = 0.0                   # ... per roll rate [rad/(rad/s)] (beyond the paper)
     k_asym_phi: float = 0.0            # pitch-phase asymmetry per roll error (beyond the paper)
     k_asym_p: float = 0.0              # pitch-phase asymmetry per roll rate (beyond the paper)
@@ -283,6 +288,7 @@ class ControllerState:
     lead_lag_pid: _Pid = field(default_factory=_Pid)
     flap_pid: _Pid = field(default_factory=_Pid)
     pitch_integral: float = 0.0
+    roll_integral: float = 0.0
     last_t: float | None = None
 
 
@@ -353,7 +359,13 @@ class FlightController:
         # Lead-lag amplitude breaking: yaw damping (+ roll terms beyond the paper).
         d_ll = 0.0
         if s.yaw_damping:
-            d_ll = s.k_r * r + s.k_phi * (phi - s.roll_ref) + s.k_p * p
+            d_ll += s.k_r * r
+        if s.roll_hold:
+            roll_error = phi - s.roll_ref
+            if s.k_phi_i != 0.0:
+                lim = s.lead_lag_diff_limit / abs(s.k_phi_i)
+                st.roll_integral = float(np.clip(st.roll_integral + roll_error * dt, -lim, lim))
+            d_ll += s.k_phi * roll_error + s.k_phi_i * st.roll_integral + s.k_p * p
         d_ll = float(np.clip(d_ll, -s.lead_lag_diff_limit, s.lead_lag_diff_limit))
 
         biases = {'flap': s.bias_flap, 'pitch': s.bias_pitch, 'lead_lag': s.bias_lead_lag}

@@ -1,0 +1,238 @@
+"""The closed loop in one process: controller, CPG network and simulator cores composed.
+
+No ROS: the three cores are called in the schedule of docs/architecture.md, so the
+flight is the one the three nodes fly over topics in lockstep:
+
+    for each control tick t_c = n T_c:
+        state(t_c) -> odometry numbers (ENU/FLU, the simulator node's conversion)
+                   -> VehicleState (NED/FRD, the controller node's conversion)
+        command = controller.update(...)           (settings of the scenario at t_c)
+        cpg.set_parameters(command)
+        for each CPG step t in [t_c, t_c + T_c): (position, velocity) at t; cpg.step()
+        sim.run_schedule(those commands)            (each held from its stamp)
+
+The odometry round trip through the ROS frames is kept on purpose: the numbers
+the controller sees are then the same bits the controller node computes from an
+Odometry message.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from cpg_controller.controller import ControllerSettings, CpgCommand, FlightController
+from cpg_controller.ros_frames import odometry_arrays_to_state
+from cpg_controller.scenario import Scenario
+from cpg_flight_sim import frames
+from cpg_flight_sim.params import JOINT_NAMES, InitialState, VehicleConfig
+from cpg_flight_sim.simulator import Simulator
+from cpg_network.graph import configuration_a
+from cpg_network.network import CpgNetwork, CpgParameters
+
+from .flightlog import FlightLog
+
+
+def state_to_odometry_arrays(x: np.ndarray):
+    """Simulator state (13,) NED/FRD -> (position ENU, quaternion ENU/FLU, v FLU, omega FLU)."""
+    return (frames.ned_to_enu(x[0:3]), frames.quat_ned_frd_to_enu_flu(x[6:10]),
+            frames.frd_to_flu(x[3:6]), frames.frd_to_flu(x[10:13]))
+
+
+def initial_state_from_scenario(values: dict, base: InitialState | None = None) -> InitialState:
+    """InitialState from a scenario's `initial_state` mapping (keys as in vehicle.yaml)."""
+    base = base or InitialState()
+    known = {'position_ned_m', 'velocity_body_m_s', 'euler_deg', 'omega_body_rad_s'}
+    unknown = set(values) - known
+    if unknown:
+        raise ValueError(f'initial_state: unknown keys {sorted(unknown)}; accepted: '
+                         f'{sorted(known)}')
+    euler = values.get('euler_deg')
+    return InitialState(
+        position_ned_m=values.get('position_ned_m', base.position_ned_m),
+        velocity_body_m_s=values.get('velocity_body_m_s', base.velocity_body_m_s),
+        euler_rad=tuple(math.radians(e) for e in euler) if euler is not None
+        else base.euler_rad,
+        omega_body_rad_s=values.get('omega_body_rad_s', base.omega_body_rad_s))
+
+
+def command_to_cpg_parameters(command: CpgCommand, base: CpgParameters) -> CpgParameters:
+    """The controller's command as the CPG core's parameters (what the CPG node does)."""
+    return base.updated(
+        frequency_hz=command.frequency_hz, sigma=command.sigma,
+        split_cycle_delta_rad_s=command.split_cycle_delta_rad_s,
+        coupling_gain=command.coupling_gain, convergence_rate=command.convergence_rate,
+        amplitudes_rad=command.amplitudes_rad, biases_rad=command.biases_rad,
+        phase_offsets_rad=command.phase_offsets_rad)
+
+
+@dataclass
+class LoopOptions:
+    control_period_s: float = 0.01
+    cpg_step_s: float = 0.001
+    record_joints: bool = True
+
+
+class ClosedLoop:
+    """The composed loop. Build, then `run(duration)`, or step it tick by tick.
+
+    Args:
+        scenario: the timeline (settings over time, initial state); None: fixed settings.
+        settings: base controller settings (the scenario acts on top of them).
+        vehicle: simulator VehicleConfig (default config/vehicle.yaml).
+        network: a CpgNetwork (default configuration A with Table 1 values).
+    """
+
+    def __init__(self, scenario: Scenario | None = None,
+                 settings: ControllerSettings | None = None,
+                 vehicle: VehicleConfig | None = None, network: CpgNetwork | None = None,
+                 options: LoopOptions | None = None, backend: str = 'compiled'):
+        self.options = options or LoopOptions()
+        o = self.options
+        self.scenario = scenario
+        self.base_settings = settings or ControllerSettings()
+        self.sim = Simulator(vehicle, backend=backend)
+        if scenario is not None and scenario.initial_state:
+            self.sim.reset(initial=initial_state_from_scenario(
+                scenario.initial_state, self.sim.config.initial_state))
+        self.controller = FlightController(self._settings_at(0.0), period_s=o.control_period_s)
+        self.cpg = network if network is not None else CpgNetwork(configuration_a())
+        self._cpg_base = self.cpg.parameters
+        ratio = o.control_period_s / o.cpg_step_s
+        self._cpg_per_tick = int(round(ratio))
+        sim_ratio = o.cpg_step_s / self.sim.h
+        if abs(ratio - self._cpg_per_tick) > 1e-9 or abs(sim_ratio - round(sim_ratio)) > 1e-9:
+            raise ValueError(f'the control period {o.control_period_s} s must be a multiple of '
+                             f'the CPG step {o.cpg_step_s} s, itself a multiple of the '
+                             f'simulator step {self.sim.h} s')
+        self._sim_per_cpg = int(round(sim_ratio))
+        names = self.cpg.joint_names
+        self._to_sim = np.array([names.index(j) for j in JOINT_NAMES])
+        self.tick = 0
+        self.last_command: CpgCommand | None = None
+        self.event = None
+
+    # -- schedule --------------------------------------------------------------------
+    def _settings_at(self, t: float) -> ControllerSettings:
+        if self.scenario is None:
+            return self.base_settings
+        return self.scenario.settings_at(t, self.base_settings)
+
+    @property
+    def t(self) -> float:
+        return self.tick * self.options.control_period_s
+
+    def vehicle_state(self):
+        return odometry_arrays_to_state(self.t, *state_to_odometry_arrays(self.sim.state))
+
+    def step_tick(self):
+        """One control period. Returns the command table the simulator followed."""
+        o = self.options
+        t = self.t
+        self.controller.set_settings(self._settings_at(t))
+        command = self.controller.update(self.vehicle_state())
+        self.last_command = command
+        self.cpg.set_parameters(command_to_cpg_parameters(command, self._cpg_base))
+        n = self._cpg_per_tick
+        cmd_t = np.empty(n)
+        pos = np.empty((n, 6))
+        vel = np.empty((n, 6))
+        for i in range(n):
+            p, v = self.cpg.outputs()
+            cmd_t[i] = self.cpg.t
+            pos[i] = p[self._to_sim]
+            vel[i] = v[self._to_sim]
+            self.cpg.step(o.cpg_step_s)
+        _, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg)
+        self.tick += 1
+        if event is not None:
+            self.event = event
+        return cmd_t, pos, vel
+
+    def run(self, duration_s: float | None = None, progress=None) -> FlightLog:
+        """Fly for duration_s (default: the scenario's) and return the FlightLog."""
+        duration = duration_s if duration_s is not None else (
+            self.scenario.duration_s if self.scenario is not None else 10.0)
+        n_ticks = int(round(duration / self.options.control_period_s))
+        rec = _Recorder(self)
+        rec.body(self)
+        for k in range(n_ticks):
+            cmd = self.step_tick()
+            rec.tick(self, cmd)
+            if self.event is not None:
+                break
+            if progress is not None and k % 100 == 0:
+                progress(self.t, duration)
+        return rec.log(self)
+
+    # -- full state (for Floquet and regions of attraction) --------------------------
+    def get_full_state(self):
+        return (self.sim.state, self.sim.actuator_state, self.cpg.state.copy(),
+                self.cpg.t, dataclasses.replace(self.controller.state), self.tick)
+
+
+class _Recorder:
+    """Collects the loop's series at the control rate (joints at the CPG rate)."""
+
+    def __init__(self, loop: ClosedLoop):
+        self.t, self.x = [], []
+        self.jt, self.jp, self.jv = [], [], []
+        self.pt, self.freq, self.sigma, self.d32, self.asym, self.dll = [], [], [], [], [], []
+        self.sync, self.st = [], []
+        self.tips_b, self.tips_w, self.wf, self.wm = [], [], [], []
+        self.record_joints = loop.options.record_joints
+
+    def body(self, loop: ClosedLoop):
+        self.t.append(loop.t)
+        self.x.append(loop.sim.state)
+        self.tips_b.append(loop.sim.wingtips_body())
+        self.tips_w.append(loop.sim.wingtips_world())
+        f, m = loop.sim.aero_wrench()
+        self.wf.append(f)
+        self.wm.append(m)
+
+    def tick(self, loop: ClosedLoop, cmd):
+        c = loop.last_command
+        t_c = loop.t - loop.options.control_period_s
+        self.pt.append(t_c)
+        self.freq.append(c.frequency_hz)
+        self.sigma.append(c.sigma)
+        o = c.phase_offsets_rad
+        self.d32.append(o[('right_lead_lag', 'right_flap')] - o[('right_pitch', 'right_flap')])
+        self.asym.append(0.5 * (o[('left_pitch', 'left_flap')] - o[('right_pitch', 'right_flap')]))
+        a = c.amplitudes_rad
+        self.dll.append(0.5 * (a['right_lead_lag'] - a['left_lead_lag']))
+        self.sync.append(loop.cpg.sync_errors())
+        self.st.append(loop.cpg.t)
+        if self.record_joints:
+            self.jt.append(cmd[0])
+            self.jp.append(cmd[1])
+            self.jv.append(cmd[2])
+        self.body(loop)
+
+    def log(self, loop: ClosedLoop) -> FlightLog:
+        x = np.array(self.x)
+        t = np.array(self.t)
+        from cpg_flight_sim.simulator import euler_from_state
+        euler = np.array([euler_from_state(s) for s in x])
+        g = loop.cpg.graph
+        events = []
+        if loop.scenario is not None:
+            events = [(e.t, e.label) for e in loop.scenario.events]
+        return FlightLog(
+            t=t, position_ned=x[:, 0:3], velocity_body=x[:, 3:6], euler=euler,
+            rates_body=x[:, 10:13],
+            joint_t=np.concatenate(self.jt) if self.jt else np.zeros(0),
+            joint_names=JOINT_NAMES,
+            joint_position=np.concatenate(self.jp) if self.jp else np.zeros((0, 6)),
+            joint_velocity=np.concatenate(self.jv) if self.jv else np.zeros((0, 6)),
+            cpg_t=np.array(self.st), sync_edges=tuple(f'{e.i}->{e.j}' for e in g.edges),
+            sync_errors=np.array(self.sync),
+            param_t=np.array(self.pt), frequency_hz=np.array(self.freq),
+            sigma=np.array(self.sigma), delta32=np.array(self.d32),
+            asym_delta=np.array(self.asym), lead_lag_diff=np.array(self.dll),
+            wrench_t=t, aero_force_body=np.array(self.wf), aero_moment_body=np.array(self.wm),
+            tip_t=t, tip_body=np.array(self.tips_b), tip_world=np.array(self.tips_w),
+            events=events,
+            termination=loop.event.message if loop.event is not None else '')
