@@ -32,7 +32,9 @@ Pacing (``pacing``):
   integrated; a wait longer than 20 ms (wall) also publishes ``odom``, ``imu`` and
   ``/clock`` for t if they were not due there (so a consumer whose tick is off the
   publish grid cannot deadlock; publishing at every short wait between two 1 kHz
-  commands would cost more than the physics). A wait longer than ``input_timeout_s`` (wall
+  commands would cost more than the physics), and every 0.5 s (wall) while the wait
+  lasts, so that a consumer that subscribed late (after the state for t went out) gets
+  it: a stuck start-up cannot deadlock either. A wait longer than ``input_timeout_s`` (wall
   clock) is logged and reported on /diagnostics naming ``joint_commands``; with
   ``lockstep_on_timeout: continue`` it then runs on with the held command.
 * ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
@@ -76,6 +78,7 @@ from .simulator import ImuNoise, Simulator
 NODE_NAME = 'flight_sim'
 COMMAND_TOPIC = 'joint_commands'
 WAIT_PUBLISH_S = 0.02   # lockstep: a wait longer than this (wall) publishes odom/imu/clock for t
+WAIT_REPUBLISH_S = 0.5  # ... and republishes them this often (wall) while the wait lasts
 
 PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock')
 REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
@@ -386,6 +389,7 @@ class FlightSimNode(Node):
         self._wait_since = None
         self._wait_reported = False
         self._waited_s = 0.0
+        self._last_heartbeat = time.monotonic()
         self._event_logged = False
         self._wall0 = time.monotonic()
         self._k_wall0 = 0
@@ -531,6 +535,11 @@ class FlightSimNode(Node):
                 if waited > WAIT_PUBLISH_S:
                     # the state for t, also where no stream is due (so no consumer deadlocks)
                     self._publish_state_before_wait(self._sim.k)
+                    if now - self._last_heartbeat > WAIT_REPUBLISH_S:
+                        # again now and then: a consumer that joined late gets it too
+                        self._last_heartbeat = now
+                        for s in ('odom', 'imu', 'clock'):
+                            self._publish(s, self._sim.k)
                 if waited > self._input_timeout:
                     if not self._wait_reported:
                         self._counts['lockstep_timeouts'] += 1

@@ -1,4 +1,6 @@
-"""Frozen, validated parameters of the flapping-wing vehicle (Table 1 and the choices the paper leaves open).
+"""Frozen, validated parameters of the flapping-wing vehicle.
+
+Table 1 and the choices the paper leaves open.
 
 Everything is SI and radians inside the dataclasses. The YAML files
 (``config/vehicle.yaml``) carry degrees only in keys ending ``_deg``;

@@ -228,6 +228,14 @@ class Simulator:
     def terminated(self) -> bool:
         return self.event is not None
 
+    def check_command_period(self, period_s: float) -> int:
+        """Steps per command period; ValueError unless the step h divides period_s."""
+        n = period_s / self.h
+        if not (math.isfinite(n) and n >= 1.0 - 1e-9 and abs(n - round(n)) < 1e-6):
+            raise ValueError(f'command period {period_s} s is not a whole multiple of the '
+                             f'simulator step {self.h} s')
+        return int(round(n))
+
     def set_disturbance(self, force_b=(0.0, 0.0, 0.0), torque_b=(0.0, 0.0, 0.0)) -> None:
         """Constant disturbance force A [N] and torque B [N m], body FRD (Eq. 15-16)."""
         d = np.concatenate([np.asarray(force_b, float), np.asarray(torque_b, float)])

@@ -58,7 +58,8 @@ def test_core_modules_do_not_import_rclpy():
     code = ('import sys; import cpg_flight_sim.simulator, cpg_flight_sim.frames, '
             'cpg_flight_sim.aero, cpg_flight_sim.rigid_body, cpg_flight_sim.params, '
             'cpg_flight_sim.kinematics; '
-            'bad = [m for m in sys.modules if m.startswith(("rclpy", "sensor_msgs", "nav_msgs"))]; '
+            'bad = [m for m in sys.modules '
+            'if m.startswith(("rclpy", "sensor_msgs", "nav_msgs"))]; '
             'assert not bad, bad')
     subprocess.run([sys.executable, '-c', code], check=True)
 

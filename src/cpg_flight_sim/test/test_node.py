@@ -112,31 +112,37 @@ def harness():
         h.close()
 
 
-def test_lockstep_reproduces_the_in_process_simulation(harness):
+@pytest.mark.parametrize('every', [1, 3])
+def test_lockstep_reproduces_the_in_process_simulation(harness, every):
+    """Commands every step, or every 3rd step (held and extrapolated in between)."""
     h = harness()
     h.wait_matched()
     n = 400
-    cmds = [flap(k * 1e-3) for k in range(n)]
-    for k, (p, v) in enumerate(cmds):
+    cmds = {k: flap(k * 1e-3) for k in range(0, n, every)}
+    for k, (p, v) in cmds.items():
         h.pub.publish(joint_msg(k * 1_000_000, p, v))
-    assert h.spin(20.0, lambda: any(m.header.stamp.nanosec == n * 1_000_000 for m in h.odom))
+    n_end = max(cmds) + 1
+    assert h.spin(20.0, lambda: any(m.header.stamp.nanosec == n_end * 1_000_000
+                                    for m in h.odom))
     # the same commands in process
     sim = Simulator(load_vehicle_config())
     ref = {0: sim.state}
-    for k, (p, v) in enumerate(cmds):
-        sim.step(p, v, stamp=(k * 1_000_000) * 1e-9)
+    for k in range(n_end):
+        if k in cmds:
+            sim.set_command(*cmds[k], stamp=(k * 1_000_000) * 1e-9)
+        sim.step()
         ref[sim.k] = sim.state
     got = {(m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec) // 1_000_000: odom_state(m)
            for m in h.odom}
-    assert set(range(0, n + 1, 10)) <= set(got)
+    assert set(range(0, n_end, 10)) <= set(got)
     worst = 0.0
-    for k in range(0, n + 1, 10):
+    for k in range(0, n_end, 10):
         x, r = got[k], ref[k]
         if np.dot(x[6:10], r[6:10]) < 0:
             x[6:10] *= -1
         worst = max(worst, np.max(np.abs(x - r) / (1.0 + np.abs(r))))
     assert worst < 1e-9, worst
-    assert h.node.simulator.t == pytest.approx(n * 1e-3)
+    assert h.node.simulator.t == pytest.approx(n_end * 1e-3)
     # the other streams came with the state
     assert h.spin(1.0, lambda: h.tips and h.wrench and h.clock)
     assert len(h.tips[-1].poses) == 2 and h.tips[-1].header.frame_id == 'base_link'
