@@ -120,3 +120,14 @@ def test_analysis_modules_import_no_rclpy_and_no_pyplot():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == ''
+
+
+def test_a_sweep_from_stdin_is_refused_with_a_reason(tmp_path):
+    import subprocess
+    import sys
+    code = ('from cpg_bringup.analysis.sweep import run_sweep\n'
+            'from cpg_bringup.analysis.sweep import point_key\n'
+            f'run_sweep(point_key, [1, 2], {str(tmp_path)!r}, workers=2, progress=False)\n')
+    r = subprocess.run([sys.executable, '-'], input=code, capture_output=True, text=True)
+    assert r.returncode != 0
+    assert "__main__ is '<stdin>'" in r.stderr

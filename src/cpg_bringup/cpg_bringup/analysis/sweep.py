@@ -214,10 +214,26 @@ def run_sweep(fn, points, cache_dir, workers: int | None = None, desc: str = '',
                 i = unique[k]
                 done(k, _evaluate(fn, points[i], cpoints[i], path_of(k)))
         else:
+            _check_main_importable(mp_context)
             _run_pool(fn, points, cpoints, unique, todo, workers, mp_context, path_of, done)
     finally:
         bar.close()
     return [dict(results[k]) for k in keys]
+
+
+def _check_main_importable(mp_context: str) -> None:
+    """Spawned workers re-run the main script by path; refuse early when there is none.
+
+    Otherwise every point would fail in its worker (e.g. a sweep started from
+    `python - < script` or a notebook cell saved nowhere) and be cached as an error.
+    """
+    import sys
+    main = sys.modules.get('__main__')
+    path = getattr(main, '__file__', None)
+    if mp_context in ('spawn', 'forkserver') and path and not os.path.isfile(path):
+        raise RuntimeError(f'run_sweep: worker processes ({mp_context}) re-import the main '
+                           f'script, but __main__ is {path!r}, not a file; run the sweep '
+                           'from a script file or a module (python -m ...), or pass workers=1')
 
 
 def _run_pool(fn, points, cpoints, unique, todo, workers, mp_context, path_of, done):
