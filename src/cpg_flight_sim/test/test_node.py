@@ -246,3 +246,20 @@ def test_realtime_watchdog_and_ground_event(harness):
     assert h.spin(3.0, lambda: h.diags and h.last_diag().level == DiagnosticStatus.ERROR)
     assert 'hit the ground' in h.last_diag().message
     assert all(np.all(np.isfinite(odom_state(m))) for m in h.odom)
+
+
+def test_two_segment_vehicle_takes_the_fold_joints(harness, tmp_path):
+    import yaml
+    cfg = tmp_path / 'vehicle_two_segment.yaml'
+    cfg.write_text(yaml.safe_dump({'wing': {'two_segment': True, 'fold_joint_radius_m': 0.16}}))
+    h = harness(vehicle_config=str(cfg))
+    h.wait_matched()
+    names8 = list(JOINT_NAMES) + ['right_wing_fold', 'left_wing_fold']
+    p, v = flap(0.0)
+    h.pub.publish(joint_msg(0, p, v))                                   # 6 names: missing
+    h.pub.publish(joint_msg(0, list(p) + [0.3, 0.3], list(v) + [1.0, 1.0], names8))
+    assert h.spin(5.0, lambda: h.node.simulator.k == 1)
+    c = h.node.counts()
+    assert c['missing_name'] == 1 and c['accepted'] == 1
+    jp, _ = h.node.simulator.joints()
+    assert jp[6] == pytest.approx(0.3 + 1e-3) and jp[7] == pytest.approx(0.3 + 1e-3)
