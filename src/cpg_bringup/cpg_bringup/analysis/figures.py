@@ -634,7 +634,7 @@ def sweep_eigenvalues(bias, results, path, signals=None,
     if signals is None:
         signals = [(k, k, '', 1.0) for k in results]
     ncol = len(signals)
-    fig = _figure((4.3 * ncol + 1, 9))
+    fig = _figure((max(4.3 * ncol + 1, 7.5), 9.5))
     axs = np.atleast_2d(fig.subplots(3, ncol, sharex=True, squeeze=False))
     n_fail = {'fit': 0, 'point': 0}
     for j, (key, label, unit, scale) in enumerate(signals):
@@ -678,7 +678,8 @@ def sweep_eigenvalues(bias, results, path, signals=None,
     handles.append(Line2D([], [], color='0.3', marker='x', ls='none',
                           label='fit failed (value not trusted)'))
     handles.append(Patch(color='0.85', label='sweep point failed'))
-    fig.legend(handles=handles, fontsize=8, loc='outside lower center', ncol=len(handles))
-    fig.suptitle(f'{title}  [{n_fail["fit"]} fits failed, {n_fail["point"]} sweep points '
-                 'failed]', fontsize=11)
+    fig.legend(handles=handles, fontsize=8, loc='outside lower center',
+               ncol=len(handles) if ncol > 1 else 3)
+    fig.suptitle(f'{title}\n{n_fail["fit"]} fits failed, {n_fail["point"]} sweep points '
+                 'failed', fontsize=11)
     return _save(fig, path)

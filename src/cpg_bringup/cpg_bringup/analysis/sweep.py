@@ -194,17 +194,25 @@ def run_sweep(fn, points, cache_dir, workers: int | None = None, desc: str = '',
         return None if cache is None else str(cache / f'{k}.json')
 
     n_failed = sum(1 for r in results.values() if 'error' in r)
+    n_cached = len(results)
     bar = ProgressBar(total=len(unique), desc=desc or 'sweep', unit='pts', stream=stream,
-                      enabled=progress, initial=len(results))
+                      enabled=progress, initial=n_cached)
+
+    def note():
+        parts = [f'{n_cached} cached'] if n_cached else []
+        if n_failed:
+            parts.append(f'{n_failed} failed')
+        return ', '.join(parts)
+
     if results:
-        bar.set(len(results), extra=f'({len(results)} cached)')
+        bar.set(n_cached, extra=note())
 
     def done(k, res):
         nonlocal n_failed
         results[k] = res
         if 'error' in res:
             n_failed += 1
-        bar.update(1, extra=f'{n_failed} failed' if n_failed else '')
+        bar.update(1, extra=note())
 
     try:
         if workers is None:
