@@ -237,6 +237,39 @@ def from_flat(values: Mapping[str, float], graph: CpgGraph, base: CpgParameters)
     return p
 
 
+MIN_STEPS_PER_CYCLE = 20
+MAX_STIFFNESS_STEP = 1.0
+
+
+def check_step_size(p: CpgParameters, graph: CpgGraph, h: float) -> None:
+    """Refuse parameters that a fixed RK4 step h would integrate badly or unstably.
+
+    Needs at least MIN_STEPS_PER_CYCLE steps per cycle (omega h <= 2 pi / 20; the
+    faster split-cycle half counted) and h (2 k m_max + 2 lambda) <= 1, a bound on the
+    fastest decay rate (coupling: k times the largest Laplacian eigenvalue, at most
+    2 m_max; radial: 2 lambda) well inside RK4's real stability limit 2.78.
+    """
+    omega_max = p.omega_rad_s + (split_cycle_sigma(p.omega_rad_s, p.split_cycle_delta_rad_s)
+                                 if p.split_cycle_delta_rad_s else 0.0)
+    steps = 2.0 * math.pi / (omega_max * h)
+    if steps < MIN_STEPS_PER_CYCLE:
+        raise ValueError(
+            f'frequency_hz = {p.frequency_hz:.6g} (fastest Omega {omega_max:.6g} rad/s) with '
+            f'step {h:.6g} s gives {steps:.3g} steps per cycle; at least '
+            f'{MIN_STEPS_PER_CYCLE} are needed: lower the frequency or the split-cycle delta, '
+            'or use a smaller step')
+    m_max = max((sum(1 for e in graph.edges if e.i == j) for j in graph.joints), default=0)
+    stiff = h * (2.0 * p.coupling_gain * m_max + 2.0 * p.convergence_rate)
+    if stiff > MAX_STIFFNESS_STEP:
+        raise ValueError(
+            f'coupling_gain k = {p.coupling_gain:.6g} and convergence_rate lambda = '
+            f'{p.convergence_rate:.6g} are too stiff for the step {h:.6g} s: '
+            f'h (2 k m_max + 2 lambda) = {stiff:.3g} with m_max = {m_max} must be <= '
+            f'{MAX_STIFFNESS_STEP}; accepted: k <= '
+            f'{(MAX_STIFFNESS_STEP / h - 2.0 * p.convergence_rate) / (2.0 * max(m_max, 1)):.4g} '
+            'at this lambda, or a smaller step')
+
+
 # -- the network ------------------------------------------------------------------------
 class CpgNetwork:
     """Eq. (2) on a graph, integrated by fixed-step RK4.
@@ -429,18 +462,20 @@ class CpgNetwork:
         """Integrate [t, t + h] with the current parameters (RK4, switching located)."""
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f'step h = {h!r}: must be finite and > 0')
+        x_old, upper_old = self._x, self._upper
         if self._delta == 0.0:
             self._x = self._rk4(self._x, h, self._matrix(self._upper))
         else:
             self._step_switched(h)
+        if not np.all(np.isfinite(self._x)):
+            self._x, self._upper = x_old, upper_old      # the state stays as it was
+            raise FloatingPointError(
+                f'CPG state not finite after a step of {h} s at t = {self.t}: step too large '
+                f'for these parameters (see check_step_size)?')
         if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
             self._floor_radius()
         if self._pattern_joints:
             self._b *= math.exp(-self._lam * h)
-        if not np.all(np.isfinite(self._x)):
-            raise FloatingPointError(
-                f'CPG state not finite after a step of {h} s at t = {self.t}: step too large for '
-                f'k = {self._params.coupling_gain}, lambda = {self._lam}?')
         self.t += h
 
     def _floor_radius(self) -> None:

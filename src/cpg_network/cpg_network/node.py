@@ -55,7 +55,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from .graph import BUILTIN_GRAPHS
-from .network import CpgParameters, NetworkConfig, SCALAR_NAMES, from_flat, to_flat
+from .network import (CpgParameters, NetworkConfig, SCALAR_NAMES, check_step_size, from_flat,
+                      to_flat)
 
 NODE_NAME = 'cpg_network'
 PARAMETERS_TOPIC = 'cpg_parameters'
@@ -211,13 +212,14 @@ class CpgNetworkNode(Node):
                             -360.0, 360.0))
         flat = {n: self.get_parameter(n).value for n in self._cpg_names}
         params = from_flat(flat, self.graph, CpgParameters.defaults(self.graph))
+        self._h_ns = int(round(self.get_parameter('step_size_s').value * 1e9))
+        self._h = self._h_ns * 1e-9
+        check_step_size(params, self.graph, self._h)
 
         seed = self.get_parameter('seed').value
         rng = np.random.default_rng(seed) if seed >= 0 else None
         self.network = cfg.make_network(params, rng=rng)
         self._latest = params           # base for partial updates from either source
-        self._h_ns = int(round(self.get_parameter('step_size_s').value * 1e9))
-        self._h = self._h_ns * 1e-9
         self._pub_decim = self.get_parameter('publish_decimation').value
         self._state_decim = self.get_parameter('state_decimation').value
         self._wait_first = self.get_parameter('wait_for_parameters').value
@@ -276,7 +278,7 @@ class CpgNetworkNode(Node):
                                            reason='input_timeout_s must be a finite value > 0 s')
         if flat:
             try:
-                from_flat(flat, self.graph, self._latest)
+                check_step_size(from_flat(flat, self.graph, self._latest), self.graph, self._h)
             except (ValueError, TypeError) as exc:
                 self.stats['rejected_parameter_changes'] += 1
                 return SetParametersResult(successful=False, reason=f'refused: {exc}')
@@ -313,6 +315,7 @@ class CpgNetworkNode(Node):
             if not (math.isfinite(period_s) and period_s >= 0.0):
                 raise ValueError(f'period_s = {msg.period_s!r}: must be finite and >= 0')
             p = params_from_msg(msg, self._latest, self.graph)
+            check_step_size(p, self.graph, self._h)
             stamp_ns = stamp_to_ns(msg.header.stamp)
         except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
             self._reject(str(exc))

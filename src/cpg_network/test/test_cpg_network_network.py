@@ -6,7 +6,8 @@ import pytest
 from cpg_network_testing import fundamental, run, wrap
 
 from cpg_network.graph import configuration_a, two_segment_wing
-from cpg_network.network import CpgNetwork, CpgParameters, NetworkConfig, from_flat, to_flat
+from cpg_network.network import (CpgNetwork, CpgParameters, NetworkConfig, check_step_size,
+                                 from_flat, to_flat)
 from cpg_network.pattern import FourierPattern, SplitCyclePattern
 
 D = math.radians
@@ -265,3 +266,21 @@ def test_initial_state_from_generator_is_reproducible():
     assert np.array_equal(a, b)
     s = np.ones((6, 2)) * 0.1
     assert np.array_equal(CpgNetwork(G, state=s).state, s)
+
+
+@pytest.mark.filterwarnings('ignore:overflow:RuntimeWarning')
+@pytest.mark.filterwarnings('ignore:invalid value:RuntimeWarning')
+def test_step_size_check_and_failed_step_keeps_the_state():
+    p = CpgParameters.defaults(G)
+    check_step_size(p, G, 1e-3)
+    with pytest.raises(ValueError, match='steps per cycle'):
+        check_step_size(p.updated(frequency_hz=100.0), G, 1e-3)
+    with pytest.raises(ValueError, match='too stiff'):
+        check_step_size(p.updated(coupling_gain=500.0), G, 1e-3)
+    net = CpgNetwork(G, p.updated(coupling_gain=5000.0), rng=np.random.default_rng(0))
+    state = net.state
+    with pytest.raises(FloatingPointError):
+        for _ in range(200):
+            state = net.state
+            net.step(1e-3)
+    assert np.all(np.isfinite(net.state)) and np.array_equal(net.state, state)

@@ -143,6 +143,7 @@ def test_valid_set_parameters_takes_effect(harness_factory):
     ('coupling_gain', -1.0, ''),
     ('convergence_rate', float('nan'), 'convergence_rate'),
     ('bias_deg.right_flap', float('inf'), ''),
+    ('coupling_gain', 900.0, 'too stiff'),
 ])
 def test_invalid_set_parameters_refused_with_reason_and_change_nothing(harness_factory, name,
                                                                       value, reason):
@@ -185,7 +186,9 @@ def bad_messages(p):
     m7.amplitudes_rad = [0.0] * 6
     m8 = message_from(p)
     m8.period_s = float('nan')
-    return [m1, m2, m3, m4, m5, m6, m7, m8]
+    m9 = message_from(p)
+    m9.frequency_hz = 1e4                   # 0.1 steps per cycle at h = 1 ms
+    return [m1, m2, m3, m4, m5, m6, m7, m8, m9]
 
 
 def test_bad_topic_input_is_refused_counted_and_node_keeps_running(harness_factory):
@@ -319,3 +322,10 @@ def test_sigma_switch_and_split_cycle_through_set_parameters(harness_factory):
     tc = tt[k] - y[k] * (tt[k + 1] - tt[k]) / (y[k + 1] - y[k])
     period = (tc[-1] - tc[0]) / (len(tc) - 1)
     assert period == pytest.approx(2 * math.pi / omega, rel=1e-5)
+
+
+def test_split_cycle_too_fast_for_the_step_is_refused(harness_factory):
+    h = harness_factory()
+    res = h.node.set_parameters_atomically([Parameter('frequency_hz', value=40.0),
+                                            Parameter('split_cycle_delta_rad_s', value=100.0)])
+    assert not res.successful and 'steps per cycle' in res.reason
