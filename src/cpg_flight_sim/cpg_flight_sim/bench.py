@@ -49,20 +49,30 @@ def bench_in_process(seconds: float) -> None:
     print(f'{cfg.vehicle.wing.n_elements} elements per wing, h = {h * 1e3:g} ms, '
           f'{seconds:g} s = {n} RK4 steps ({4 * n} right-hand sides)')
 
-    sim.reset()
-    t0 = time.perf_counter()
-    for k in range(n):
-        sim.step(pos[k], vel[k])
-    el = time.perf_counter() - t0
-    print(f'  Simulator.step per step (Python loop): {el / n * 1e6:7.2f} us/step, '
-          f'real-time factor {seconds / el:7.1f}x')
+    def timed(fn):
+        """(wall s, CPU s) of fn(); best of 3 (the machine may be shared)."""
+        best = None
+        for _ in range(3):
+            sim.reset()
+            w0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            r = (time.perf_counter() - w0, time.process_time() - c0)
+            best = r if best is None or r[0] < best[0] else best
+        return best
 
-    sim.reset()
-    t0 = time.perf_counter()
-    _, ev = sim.run_schedule(t_cmd, pos, vel, n)
-    el = time.perf_counter() - t0
-    print(f'  run_schedule (one compiled call):      {el / n * 1e6:7.2f} us/step, '
-          f'real-time factor {seconds / el:7.1f}x  (event: {ev})')
+    def report(name, wall_cpu):
+        w, c = wall_cpu
+        print(f'  {name:40s} {w / n * 1e6:7.2f} us/step wall ({c / n * 1e6:7.2f} CPU), '
+              f'real-time factor {seconds / w:6.1f}x wall ({seconds / c:6.1f}x CPU)')
+
+    def loop():
+        for k in range(n):
+            sim.step(pos[k], vel[k])
+    report('Simulator.step per step (Python loop):', timed(loop))
+    events = []
+    report('run_schedule (one compiled call):',
+           timed(lambda: events.append(sim.run_schedule(t_cmd, pos, vel, n)[1])))
+    print(f'  terminal events: {set(events)}')
 
     x = sim.state
     jp, jr = sim.joints()
