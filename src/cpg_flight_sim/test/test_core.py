@@ -475,3 +475,20 @@ def test_extrapolated_command_saturates_at_the_joint_limit():
         jp, jr = sim.joints()
         assert jp[0] == pytest.approx(math.pi / 2) and jr[0] == 0.0
         assert np.all(np.isfinite(sim.state))
+
+
+@pytest.mark.parametrize('law, taper', [('uniform', 1.0), ('linear_taper', 0.4),
+                                        ('elliptic', 1.0)])
+def test_chord_laws_keep_the_wing_area_and_scale_the_force(law, taper):
+    """Every chord law has area chord_m * span_m; in the hover flap case the force is
+    1/2 rho C phi_dot^2 sum(c r^2 dr), which for a linear taper has a closed form."""
+    wing = WingParams(chord_law=law, taper_ratio=taper, n_elements=400)
+    r, c, dr = wing.element_geometry()
+    assert np.sum(c * dr) == pytest.approx(wing.chord_m * wing.span_m, rel=1e-4)
+    if law == 'linear_taper':
+        R, lam = wing.span_m, taper
+        c_root = 2 * wing.chord_m / (1 + lam)
+        exact = c_root * (R ** 3 / 3 - (1 - lam) * R ** 3 / 4)   # int c(r) r^2 dr
+        assert np.sum(c * r * r * dr) == pytest.approx(exact, rel=1e-5)
+    with pytest.raises(ValueError, match='chord_law'):
+        WingParams(chord_law='trapezoid')
