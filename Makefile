@@ -45,8 +45,13 @@ test: build
 bench: build
 	$(ENV) python -m cpg_bringup.bench $(ARGS)
 
+# pip freeze would write the ROS wheels' metadata names (action_msgs), which
+# PyPI does not serve; the dry-run report keeps the index names (ros-action-msgs).
 lock:
-	$(VENV)/bin/pip freeze --exclude-editable | grep -v '^-e' > requirements.txt
+	rm -rf build/lockenv && $(PY) -m venv build/lockenv
+	build/lockenv/bin/pip install --quiet --dry-run --ignore-installed \
+	  --report build/lock-report.json -r requirements.in
+	$(PY) tools/lock_requirements.py build/lock-report.json > requirements.txt
 
 clean:
 	rm -rf build install log
