@@ -6,7 +6,7 @@ cpg_network:
     # Structure (read-only after start).
     network_file: ''            # '' = builtin `graph` with identity patterns
     graph: configuration_a      # or two_segment_wing (adds right/left_wing_fold)
-    seed: 0                     # initial state random from default_rng(seed); -1: on the cycle
+    seed: -1                    # -1: start on the limit cycle (symmetric wings); n >= 0: random from default_rng(n)
     step_size_s: 0.001          # CPG RK4 step
     pacing: clock               # clock | lockstep (docs/architecture.md)
     # Run time.

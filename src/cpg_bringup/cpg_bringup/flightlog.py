@@ -108,3 +108,107 @@ class FlightLog:
             kw['sync_edges'] = tuple(str(x) for x in kw.get('sync_edges', ()))
             events = list(zip(z['event_t'].tolist(), [str(x) for x in z['event_label']]))
             return cls(events=events, termination=str(z['termination']), **kw)
+
+
+# -- from a recording -------------------------------------------------------------------
+_R_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+_R_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+
+
+def _vec(table, prefix: str) -> np.ndarray:
+    return np.stack([table[f'{prefix}.{a}'] for a in 'xyz'], axis=1).astype(float)
+
+
+def _until(t: np.ndarray, t_end: float | None) -> np.ndarray:
+    return np.ones(len(t), bool) if t_end is None else t <= t_end + 1e-9
+
+
+def from_recording(path, t_end: float | None = None) -> FlightLog:
+    """A FlightLog from a recording of the stack (bag directory or .mcap file).
+
+    Odometry (world ENU, body FLU on the topic) is turned back into the paper's
+    NED/FRD axes; samples are sorted by header stamp and repeated stamps (the
+    simulator republishes its state while it waits in lockstep) are dropped.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from .recording.reader import load
+    tables = load(path)
+    if '/odom' not in tables:
+        raise ValueError(f'{path}: no /odom in the recording; topics: {sorted(tables)}')
+    odom = tables['/odom']
+    t, keep = np.unique(np.round(odom.t, 9), return_index=True)
+    sel = _until(t, t_end)
+    t, keep = t[sel], keep[sel]
+    p_enu = _vec(odom, 'pose.pose.position')[keep]
+    q_enu = np.stack([odom[f'pose.pose.orientation.{a}'] for a in 'xyzw'], axis=1)[keep]
+    v_flu = _vec(odom, 'twist.twist.linear')[keep]
+    w_flu = _vec(odom, 'twist.twist.angular')[keep]
+    r_ned_frd = _R_NED_ENU @ Rotation.from_quat(q_enu).as_matrix() @ _R_FLU_FRD
+    yaw, pitch, roll = Rotation.from_matrix(r_ned_frd).as_euler('ZYX').T
+    log = FlightLog(t=t, position_ned=p_enu @ _R_NED_ENU.T, velocity_body=v_flu @ _R_FLU_FRD,
+                    euler=np.stack([roll, pitch, yaw], axis=1), rates_body=w_flu @ _R_FLU_FRD)
+    js = tables.get('/joint_commands')
+    if js is not None and len(js):
+        names = tuple(js.columns.get('position') or ())
+        jt, jk = np.unique(np.round(js.t, 9), return_index=True)
+        m = _until(jt, t_end)
+        log.joint_t, log.joint_names = jt[m], names
+        log.joint_position = np.asarray(js['position'], float)[jk][m]
+        log.joint_velocity = np.asarray(js['velocity'], float)[jk][m]
+    cs = tables.get('/cpg_state')
+    if cs is not None and len(cs):
+        ct, ck = np.unique(np.round(cs.t, 9), return_index=True)
+        m = _until(ct, t_end)
+        log.cpg_t = ct[m]
+        log.sync_errors = np.asarray(cs['sync_errors_rad'], float)[ck][m]
+        leaders, followers = cs['edge_leaders'][0], cs['edge_followers'][0]
+        log.sync_edges = tuple(f'{a}->{b}' for a, b in zip(leaders, followers))
+    cp = tables.get('/cpg_parameters')
+    if cp is not None and len(cp):
+        pt, pk = np.unique(np.round(cp.t, 9), return_index=True)
+        m = _until(pt, t_end)
+        log.param_t = pt[m]
+        log.frequency_hz = np.asarray(cp['frequency_hz'], float)[pk][m]
+        log.sigma = np.asarray(cp['sigma'], float)[pk][m]
+        offs = np.asarray(cp['phase_offsets_rad'], float)[pk][m]
+        leaders = list(cp['phase_leaders'][0])
+        followers = list(cp['phase_followers'][0])
+        pairs = list(zip(leaders, followers))
+
+        def col(a, b):
+            return offs[:, pairs.index((a, b))]
+        try:
+            log.delta32 = col('right_lead_lag', 'right_flap') - col('right_pitch', 'right_flap')
+            log.asym_delta = 0.5 * (col('left_pitch', 'left_flap')
+                                    - col('right_pitch', 'right_flap'))
+        except ValueError:
+            pass
+        names = list(cp['joint_names'][0])
+        amps = np.asarray(cp['amplitudes_rad'], float)[pk][m]
+        if 'right_lead_lag' in names and 'left_lead_lag' in names:
+            log.lead_lag_diff = 0.5 * (amps[:, names.index('right_lead_lag')]
+                                       - amps[:, names.index('left_lead_lag')])
+    wr = tables.get('/aero_wrench')
+    if wr is not None and len(wr):
+        wt, wk = np.unique(np.round(wr.t, 9), return_index=True)
+        m = _until(wt, t_end)
+        log.wrench_t = wt[m]
+        log.aero_force_body = (_vec(wr, 'wrench.force') @ _R_FLU_FRD)[wk][m]
+        log.aero_moment_body = (_vec(wr, 'wrench.torque') @ _R_FLU_FRD)[wk][m]
+    tips = tables.get('/wingtips')
+    tips_w = tables.get('/wingtips_world')
+    if tips is not None and len(tips):
+        tt, tk = np.unique(np.round(tips.t, 9), return_index=True)
+        m = _until(tt, t_end)
+        log.tip_t = tt[m]
+        log.tip_body = _pose_array(tips)[tk][m] @ _R_FLU_FRD
+        if tips_w is not None and len(tips_w) == len(tips):
+            log.tip_world = _pose_array(tips_w)[tk][m] @ _R_NED_ENU.T
+    return log
+
+
+def _pose_array(table) -> np.ndarray:
+    """PoseArray positions as (N, 2, 3): poses[0] right, poses[1] left."""
+    return np.stack([np.asarray(table[f'poses.position.{a}'], float)[:, :2] for a in 'xyz'],
+                    axis=2)

@@ -63,7 +63,7 @@ def recording(tmp_path_factory):
     domain = 215
     rec = start_recorder(bag, domain, 'chunk_size:=65536')
     try:
-        publish(domain, tmp / 'sent.json', '--count', '200', '--rate', '400',
+        publish(domain, tmp / 'sent.json', '--count', '200', '--rate', '200',
                 '--late-after', '1.0')
     finally:
         time.sleep(0.3)

@@ -6,8 +6,9 @@
    vehicle keeps flying), default step and element count: ``Simulator.step`` called once
    per step from Python (the closed loop's pattern), ``run_schedule`` (one compiled call),
    and the numpy reference right-hand side per evaluation.
-2. The node in lockstep: flight_sim_node and a command publisher in one process (separate
-   executor entities, one SingleThreadedExecutor), 1 kHz commands; simulated s per wall s.
+2. The node in lockstep: flight_sim_node and a command publisher in one process (one
+   SingleThreadedExecutor), 1 kHz commands; simulated s per wall s. Then the installed
+   node in its own process, fed from this one.
 """
 
 from __future__ import annotations
@@ -145,6 +146,76 @@ def bench_node(seconds: float) -> None:
     rclpy.try_shutdown(context=ctx)
 
 
+def bench_node_process(seconds: float) -> None:
+    """The installed flight_sim_node in its own process, fed from this one (1 kHz commands,
+    at most 50 ahead of the last odom received): simulated s per wall s."""
+    import signal
+    import subprocess
+    from pathlib import Path
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from nav_msgs.msg import Odometry
+    from .node import ns_to_stamp
+    from .params import JOINT_NAMES
+    root = Path(os.environ.get('CPG_FLIGHT_ROOT', Path(__file__).resolve().parents[3]))
+    exe = root / 'install' / 'cpg_flight_sim' / 'lib' / 'cpg_flight_sim' / 'flight_sim_node'
+    if not exe.exists():
+        print(f'node process: {exe} not built; skipped')
+        return
+    dom = int(os.environ.get('CPG_BENCH_DOMAIN_ID', '188'))
+    proc = subprocess.Popen([str(exe), '--ros-args', '--params-file',
+                             str(root / 'config' / 'flight_sim.yaml')],
+                            env=dict(os.environ, ROS_DOMAIN_ID=str(dom)),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=dom)
+    probe = rclpy.create_node('bench_producer', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(probe)
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pub = probe.create_publisher(JointState, 'joint_commands', qos)
+    last = [-1]
+
+    def on_odom(m):
+        last[0] = max(last[0], (m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec)
+                      // 1_000_000)
+    probe.create_subscription(Odometry, 'odom', on_odom, qos)
+    try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end and (pub.get_subscription_count() == 0 or last[0] < 0):
+            ex.spin_once(timeout_sec=0.01)
+        n = int(round(seconds / 1e-3))
+        pos, vel = flap(np.arange(n) * 1e-3)
+        msg = JointState()
+        msg.name = list(JOINT_NAMES)
+        t0 = time.perf_counter()
+        k = 0
+        while last[0] < n and time.perf_counter() - t0 < 10 * seconds + 30:
+            while k < n and k < last[0] + 50:
+                msg.header.stamp = ns_to_stamp(k * 1_000_000)
+                msg.position = pos[k].tolist()
+                msg.velocity = vel[k].tolist()
+                pub.publish(msg)
+                k += 1
+            ex.spin_once(timeout_sec=0.005)
+        el = time.perf_counter() - t0
+        sim_s = max(last[0], 0) * 1e-3
+        print(f'node lockstep, separate process: {sim_s:g} s simulated in {el:.2f} s wall '
+              f'(1 kHz commands from another process): real-time factor {sim_s / el:.2f}x')
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        ex.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--seconds', type=float, default=30.0, help='in-process flight [s]')
@@ -154,6 +225,7 @@ def main(argv=None) -> None:
     bench_in_process(a.seconds)
     if not a.no_node:
         bench_node(a.node_seconds)
+        bench_node_process(a.node_seconds)
 
 
 if __name__ == '__main__':

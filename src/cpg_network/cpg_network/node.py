@@ -20,6 +20,9 @@ Pacing (`pacing`, read-only):
 
 * `clock`: a timer on the node clock (which follows `/clock` under `use_sim_time`);
   each firing integrates up to the clock's time, publishing every step's command.
+  More than 5000 steps behind, the CPG's time jumps to the clock (skipped_steps);
+  a clock gone back by more than 0.5 s (a restarted simulator) restarts the CPG's
+  time from it (clock_resets). The oscillator state is kept in both cases.
   Sets from the topic apply from the next step.
 * `lockstep` (docs/architecture.md): a set stamped t_c with period_s = T_c > 0 is
   applied at CPG time t_c, and commands stamped < t_c + T_c are then published at
@@ -62,6 +65,7 @@ NODE_NAME = 'cpg_network'
 PARAMETERS_TOPIC = 'cpg_parameters'
 MAX_CATCH_UP_STEPS = 5000
 LOCKSTEP_CHUNK_STEPS = 500      # at most this many steps per callback (about 27 ms)
+CLOCK_JUMP_BACK_NS = 500_000_000  # clock pacing restarts from a clock gone back by more
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -236,7 +240,8 @@ class CpgNetworkNode(Node):
         # -- counters for /diagnostics ------------------------------------------------
         self.stats = {'accepted_cpg_parameters': 0, 'rejected_cpg_parameters': 0,
                       'rejected_parameter_changes': 0, 'late_cpg_parameters': 0, 'waits': 0,
-                      'timeouts': 0, 'skipped_steps': 0, 'published_commands': 0}
+                      'timeouts': 0, 'skipped_steps': 0, 'clock_resets': 0,
+                      'published_commands': 0}
         self._longest_wait_s = 0.0
         self._last_rejection = ''
         self._last_timeout = ''
@@ -435,6 +440,11 @@ class CpgNetworkNode(Node):
             if self._wait_first and not self._got_set:
                 return
             if self._t_ns is None:
+                self._t_ns = now_ns
+            elif self._t_ns > now_ns + CLOCK_JUMP_BACK_NS and (
+                    self.pacing == 'clock' or self._horizon_ns is None):
+                # The clock went back (a simulator restarted): follow it.
+                self.stats['clock_resets'] += 1
                 self._t_ns = now_ns
             if self.pacing == 'clock':
                 self._run_until(now_ns + 1)

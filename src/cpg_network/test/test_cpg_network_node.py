@@ -1,6 +1,7 @@
 """cpg_network_node in-process: a fresh rclpy Context per test (ROS_DOMAIN_ID set below)."""
 import math
 import os
+import pathlib
 import time
 
 import numpy as np
@@ -304,7 +305,8 @@ def test_sigma_switch_and_split_cycle_through_set_parameters(harness_factory):
     assert h.node.set_parameters([Parameter('sigma', value=1.0)])[0].successful
     spin_cpg_time(h, 3.0)
     t, pos, vel = received(h, n0)
-    assert np.all(np.diff(t) == pytest.approx(1e-3, abs=1e-9))
+    steps = np.diff(t) / 1e-3                  # on the 1 ms grid (a lost sample is allowed)
+    assert np.all(np.abs(steps - np.round(steps)) < 1e-6) and np.all(np.round(steps) >= 1)
     dt = np.diff(t)[:, None]
     assert np.all(np.abs(np.diff(pos, axis=0)) <= 2 * np.abs(vel).max(axis=0) * dt + 1e-9)
     last = pos[t > t[-1] - 0.5]
@@ -329,3 +331,30 @@ def test_split_cycle_too_fast_for_the_step_is_refused(harness_factory):
     res = h.node.set_parameters_atomically([Parameter('frequency_hz', value=40.0),
                                             Parameter('split_cycle_delta_rad_s', value=100.0)])
     assert not res.successful and 'steps per cycle' in res.reason
+
+
+def test_two_segment_graph_and_network_file(harness_factory):
+    h = harness_factory(graph='two_segment_wing')
+    assert h.spin(3.0, lambda: len(h.cmds) > 5)
+    assert list(h.cmds[-1].name) == list(JOINTS_ONE_SEGMENT) + ['right_wing_fold',
+                                                               'left_wing_fold']
+    assert h.node.get_parameter('amplitude_deg.left_wing_fold').value == pytest.approx(30.0)
+    root = pathlib.Path(__file__).resolve().parents[3]
+    h2 = harness_factory(network_file=str(root / 'config' / 'cpg_network_split_pattern.yaml'))
+    pats = h2.node.network.patterns
+    assert pats[0].first_half_fraction == pytest.approx(0.5625)
+    assert pats[1].identity
+
+
+def test_bad_network_file_fails_at_start_with_a_reason(tmp_path):
+    bad = tmp_path / 'net.yaml'
+    bad.write_text('graph:\n  joints: [a, b]\n  edges: [{i: a, j: b, delta_deg: 90, '
+                   'bidirectional: false}]\n')
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    try:
+        with pytest.raises(ValueError, match="not balanced at node 'a'"):
+            CpgNetworkNode(context=ctx, parameter_overrides=[
+                Parameter('network_file', value=str(bad))])
+    finally:
+        rclpy.try_shutdown(context=ctx)

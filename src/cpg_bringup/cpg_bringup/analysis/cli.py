@@ -110,6 +110,7 @@ def _print_json(obj, path: Path | None = None) -> None:
 
 
 def cmd_figures(args) -> int:
+    """Write the FlightLog figures into --out."""
     from . import figures as fg
     log = load_log(args)
     out = args.out
@@ -126,6 +127,7 @@ def cmd_figures(args) -> int:
 
 
 def cmd_metrics(args) -> int:
+    """Print (and optionally write) the metrics summary as JSON."""
     from . import metrics
     log = load_log(args)
     windows = dict(args.window or [])
@@ -150,6 +152,7 @@ def _event_time(log: FlightLog, label: str) -> float:
 
 
 def cmd_fit(args) -> int:
+    """Per-wingbeat extraction and fits of one signal: JSON, PNG, a line per set."""
     from . import figures as fg
     log = load_log(args)
     t, y, label, unit, scale = _signal(log, args.signal)
@@ -177,6 +180,7 @@ def cmd_fit(args) -> int:
 
 
 def cmd_spectra(args) -> int:
+    """Steady-state means and FFT peaks before and after a change, as JSON."""
     log = load_log(args)
     t, y, label, unit, scale = _signal(log, args.signal)
     r = sd.before_after(t, y, args.before, args.after, n_peaks=args.peaks)
@@ -190,6 +194,7 @@ def cmd_spectra(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of `cpg_analysis` and its subcommands."""
     p = argparse.ArgumentParser(prog='cpg_analysis', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest='command', required=True)
@@ -233,6 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Entry point of the `cpg_analysis` console script."""
     args = build_parser().parse_args(argv)
     return args.func(args)
 

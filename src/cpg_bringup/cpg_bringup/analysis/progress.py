@@ -128,6 +128,7 @@ class ProgressBar:
     # -- text ---------------------------------------------------------------------------
     @property
     def elapsed_s(self) -> float:
+        """Wall seconds since the bar was made."""
         return time.monotonic() - self._t0
 
     def rate(self) -> float:
@@ -136,6 +137,7 @@ class ProgressBar:
         return (self.n - self.initial) / el if el > 0 else float('nan')
 
     def eta_s(self) -> float:
+        """Estimated wall seconds to completion at the current rate (NaN if unknown)."""
         r = self.rate()
         if not r or r != r or r <= 0:
             return float('nan')

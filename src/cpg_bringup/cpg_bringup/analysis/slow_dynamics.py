@@ -390,13 +390,16 @@ class InputChange:
 
     @property
     def kind(self) -> str:
+        """'step' or 'ramp'."""
         return 'step' if self.duration_s == 0 else 'ramp'
 
     @property
     def t_end(self) -> float:
+        """End of the change [s] (= t_start for a step)."""
         return self.t_start + self.duration_s
 
     def value(self, t):
+        """Input value at t (array); value_before before t_start."""
         t = np.asarray(t, float)
         if self.duration_s == 0:
             return np.where(t < self.t_start, self.value_before, self.value_after)
@@ -404,6 +407,7 @@ class InputChange:
         return self.value_before + s * (self.value_after - self.value_before)
 
     def to_dict(self) -> dict:
+        """JSON-serializable form."""
         return {'kind': self.kind, 't_start': self.t_start, 't_end': self.t_end,
                 'duration_s': self.duration_s, 'value_before': self.value_before,
                 'value_after': self.value_after}
@@ -441,6 +445,7 @@ class InputSchedule:
 
     @classmethod
     def step(cls, t_change: float, before: float, after: float, name: str = ''):
+        """A single step from `before` to `after` at t_change."""
         return cls(before, (InputChange(t_change, before, after, 0.0),), name)
 
     @classmethod
@@ -474,6 +479,7 @@ class InputSchedule:
         return cls(levels[0], tuple(changes), name)
 
     def to_dict(self) -> dict:
+        """JSON-serializable form."""
         return {'name': self.name, 'initial': self.initial,
                 'changes': [c.to_dict() for c in self.changes]}
 
@@ -575,6 +581,7 @@ class SecondOrderFit:
 
     @classmethod
     def from_dict(cls, d: dict) -> 'SecondOrderFit':
+        """Inverse of `to_dict`."""
         def cplx(v):
             return np.array([complex(re, im) for re, im in v])
         kw = dict(d)

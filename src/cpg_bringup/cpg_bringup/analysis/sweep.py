@@ -137,6 +137,7 @@ def _worker_init() -> None:
 
 
 def default_workers() -> int:
+    """Default number of worker processes: os.cpu_count()."""
     return os.cpu_count() or 1
 
 

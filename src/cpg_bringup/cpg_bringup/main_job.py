@@ -1,0 +1,359 @@
+"""The main job (`make run`): the paper's flight over the three ROS nodes, recorded.
+
+    python -m cpg_bringup.main_job [--scenario paper_flight] [--out runs] [--no-compare]
+
+1. starts the recorder, then `flight_sim_node` (lockstep), `cpg_network_node`
+   (lockstep, waiting for the controller's parameters) and `flight_controller_node`
+   (the scenario), each from its installed executable with the `config/` files;
+2. watches `/clock` with a progress bar until the scenario's duration, then stops
+   every node (the recorder last) — a node that dies stops the run with its name,
+   exit code and log;
+3. writes the run folder `runs/<time>-<scenario>/`: `recording/` (rosbag2-layout
+   MCAP), `logs/`, `summary.json` (figures measured from the recording), PNG
+   figures, and `flight_ros.npz`;
+4. flies the same scenario in one process and prints the largest deviation between
+   the two flights (`--no-compare` skips it).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executable
+
+ROOT = pathlib.Path(os.environ.get('CPG_FLIGHT_ROOT', pathlib.Path.cwd()))
+NODES = (('cpg_flight_sim', 'flight_sim_node'), ('cpg_network', 'cpg_network_node'),
+         ('cpg_controller', 'flight_controller_node'), ('cpg_bringup', 'recorder_node'))
+RECORDED = ('/joint_commands', '/cpg_parameters', '/cpg_state', '/odom', '/imu',
+            '/aero_wrench', '/clock', '/wingtips', '/wingtips_world', '/flight_mode',
+            '/diagnostics')
+
+
+class JobError(RuntimeError):
+    """A misconfiguration or failed run: one line for a person."""
+
+
+def scenario_path(name_or_path: str, config_dir: pathlib.Path) -> pathlib.Path:
+    p = pathlib.Path(name_or_path)
+    if p.suffix in ('.yaml', '.yml') and p.exists():
+        return p
+    candidate = config_dir / 'scenarios' / f'{name_or_path}.yaml'
+    if candidate.exists():
+        return candidate
+    known = sorted(x.stem for x in (config_dir / 'scenarios').glob('*.yaml'))
+    raise JobError(f'unknown scenario {name_or_path!r}: not a file and not one of '
+                   f'{", ".join(known) or "(none)"} in {config_dir / "scenarios"}')
+
+
+def _config_file(config_dir: pathlib.Path, name: str) -> str:
+    path = config_dir / name
+    if not path.is_file():
+        raise JobError(f'config file {path} is missing; restore it from git or pass '
+                       f'--config-dir with a folder that has {name}')
+    return str(path)
+
+
+def _initial_state_parameters(scenario) -> dict:
+    init = scenario.initial_state or {}
+    out = {}
+    for key in ('position_ned_m', 'velocity_body_m_s', 'euler_deg', 'omega_body_rad_s'):
+        if key in init:
+            out[f'initial_{key}'] = [float(v) for v in init[key]]
+    return out
+
+
+def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
+    """The four processes of the run, in start order."""
+    cfg = config_dir
+    return [
+        NodeSpec('cpg_bringup', 'recorder_node', name='recorder',
+                 params_files=[_config_file(cfg, 'recorder.yaml')],
+                 parameters={'output': str(run_dir / 'recording'),
+                             'preset_topics': PRESET_TOPICS},
+                 stop_order=100),
+        NodeSpec('cpg_flight_sim', 'flight_sim_node', name='flight_sim',
+                 params_files=[_config_file(cfg, 'flight_sim.yaml')],
+                 parameters=dict({'pacing': 'lockstep',
+                                  'vehicle_config': _config_file(cfg, 'vehicle.yaml')},
+                                 **_initial_state_parameters(scenario)),
+                 stop_order=2),
+        NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
+                 params_files=[_config_file(cfg, 'cpg_network.yaml')],
+                 parameters={'pacing': 'lockstep', 'wait_for_parameters': True},
+                 stop_order=1),
+        NodeSpec('cpg_controller', 'flight_controller_node', name='flight_controller',
+                 params_files=[_config_file(cfg, 'flight_controller.yaml')],
+                 parameters={'scenario_file': str(scenario_file), 'use_sim_time': True},
+                 stop_order=0),
+    ]
+
+
+# Subscribed by the recorder before any publisher exists, so the first messages
+# (the controller's first parameters, the first odometry) are not missed.
+PRESET_TOPICS = [
+    '/joint_commands=sensor_msgs/msg/JointState',
+    '/cpg_parameters=cpg_interfaces/msg/CpgParameters',
+    '/cpg_state=cpg_interfaces/msg/CpgState',
+    '/odom=nav_msgs/msg/Odometry',
+    '/imu=sensor_msgs/msg/Imu',
+    '/aero_wrench=geometry_msgs/msg/WrenchStamped',
+    '/wingtips=geometry_msgs/msg/PoseArray',
+    '/wingtips_world=geometry_msgs/msg/PoseArray',
+    '/clock=rosgraph_msgs/msg/Clock@best_effort',
+    '/flight_mode=std_msgs/msg/String@transient_local',
+]
+
+
+class ClockWatch:
+    """Follows /clock from this process (a node in a context of its own)."""
+
+    def __init__(self, env):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('main_job_clock_watch', context=self.context,
+                                      start_parameter_services=False, enable_rosout=False)
+        self.t = 0.0
+        self.node.create_subscription(
+            Clock, '/clock', self._on_clock,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_clock(self, msg):
+        self.t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
+    def spin(self, timeout_s: float = 0.05):
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def close(self):
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s):
+    """Run the four nodes until /clock passes the scenario's duration. Returns wall seconds."""
+    from .analysis.progress import ProgressBar
+    env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    specs = node_specs(scenario, scenario_file, config_dir, run_dir)
+    with Launcher(run_dir, env=env) as launcher:
+        launcher.start(specs[0])
+        with launcher.graph() as g:
+            launcher.wait_until(lambda: g.has_node('/recorder'), 20.0, 'the recorder to start')
+        for spec in specs[1:]:
+            launcher.start(spec)
+        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+        watch = ClockWatch(dict(os.environ, **env))
+        bar = ProgressBar(total=scenario.duration_s, desc=f'{scenario.name} over ROS',
+                          unit='s sim')
+        t_wall = time.monotonic()
+        last_progress, last_t = t_wall, -1.0
+        try:
+            while watch.t < scenario.duration_s:
+                launcher.check()
+                watch.spin(0.05)
+                bar.set(min(watch.t, scenario.duration_s))
+                now = time.monotonic()
+                if watch.t > last_t:
+                    last_t, last_progress = watch.t, now
+                elif now - last_progress > timeout_s:
+                    raise JobError(
+                        f'simulated time stuck at t = {watch.t:.3f} s for {timeout_s:.0f} s; '
+                        f'see the node logs in {run_dir / "logs"}')
+        finally:
+            bar.close()
+            watch.close()
+        wall = time.monotonic() - t_wall
+        # Let the last messages reach the recorder before stopping.
+        time.sleep(0.5)
+        launcher.stop_all()
+    return wall
+
+
+def compare(ros_log, proc_log) -> dict:
+    """Largest deviation between the ROS flight and the in-process flight, at common stamps."""
+    t_ros = np.round(ros_log.t, 6)
+    t_proc = np.round(proc_log.t, 6)
+    common, i_ros, i_proc = np.intersect1d(t_ros, t_proc, return_indices=True)
+    if len(common) == 0:
+        return {'samples': 0}
+    out = {'samples': int(len(common)), 't_span_s': [float(common[0]), float(common[-1])]}
+    for name in ('position_ned', 'velocity_body', 'euler', 'rates_body'):
+        a = getattr(ros_log, name)[i_ros]
+        b = getattr(proc_log, name)[i_proc]
+        d = a - b
+        if name == 'euler':
+            d = (d + np.pi) % (2 * np.pi) - np.pi
+        out[f'max_abs_{name}'] = float(np.max(np.abs(d)))
+    out['max_abs_state_deviation'] = max(v for k, v in out.items() if k.startswith('max_abs'))
+    return out
+
+
+def analyse(log, scenario, run_dir: pathlib.Path, label: str) -> dict:
+    from .analysis import figures, metrics
+    windows = {'ascent': (0.0, 10.0), 'turn_entry': (10.0, 15.0),
+               'turn_steady': (15.0, 20.0), 'recovery': (20.0, scenario.duration_s),
+               'final_2s': (max(0.0, scenario.duration_s - 2.0), scenario.duration_s)}
+    summary = metrics.summary(log, windows=windows)
+    paths = [figures.body_states(log, run_dir / f'body_states{label}.png'),
+             figures.cpg_outputs(log, run_dir / f'cpg_outputs{label}.png'),
+             figures.ground_track(log, run_dir / f'ground_track{label}.png'),
+             figures.flight_path_3d(log, run_dir / f'flight_path_3d{label}.png')]
+    try:
+        paths.append(figures.wingtip(log, run_dir / f'wingtip{label}.png'))
+    except (ValueError, IndexError) as error:
+        summary['wingtip_figure_error'] = str(error)
+    summary['figures'] = [str(p.name) for p in paths]
+    return summary
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='make run', description='Fly a scenario over the three ROS nodes, recorded, '
+        'with a summary and figures; then compare with the in-process loop.')
+    parser.add_argument('--scenario', default='paper_flight',
+                        help='a name in config/scenarios/ or a YAML path (default paper_flight)')
+    parser.add_argument('--config-dir', type=pathlib.Path, default=ROOT / 'config')
+    parser.add_argument('--out', type=pathlib.Path, default=ROOT / 'runs')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS_DOMAIN_ID for the run (default: 60 + pid mod 40)')
+    parser.add_argument('--no-compare', action='store_true',
+                        help='skip the in-process flight and the deviation check')
+    parser.add_argument('--stall-timeout', type=float, default=30.0,
+                        help='wall seconds without simulated progress before giving up')
+    args = parser.parse_args(argv)
+    try:
+        return _main(args)
+    except (JobError, LaunchError, NodeDied, ValueError) as error:
+        print(f'make run: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('make run: interrupted; every node was stopped', file=sys.stderr)
+        return 130
+
+
+def _main(args) -> int:
+    from cpg_controller.scenario import load_scenario
+
+    from .flightlog import from_recording
+    config_dir = args.config_dir
+    if not config_dir.is_dir():
+        raise JobError(f'config folder {config_dir} does not exist')
+    scenario_file = scenario_path(args.scenario, config_dir)
+    scenario = load_scenario(scenario_file)
+    for package, exe in NODES:
+        resolve_executable(package, exe)
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    run_dir = args.out / f'{stamp}-{scenario.name}'
+    run_dir.mkdir(parents=True, exist_ok=False)
+    domain = args.domain_id if args.domain_id is not None else 60 + os.getpid() % 40
+    print(f'run folder: {run_dir}  (ROS_DOMAIN_ID={domain})', flush=True)
+    wall = fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain,
+                        args.stall_timeout)
+    ros_log = from_recording(run_dir / 'recording', t_end=scenario.duration_s)
+    ros_log.events = [(e.t, e.label) for e in scenario.events]
+    ros_log.save_npz(run_dir / 'flight_ros.npz')
+    summary = {'scenario': scenario.name, 'scenario_file': str(scenario_file),
+               'duration_s': scenario.duration_s, 'ros_wall_s': wall,
+               'ros_lockstep_rtf': scenario.duration_s / wall,
+               'flight': analyse(ros_log, scenario, run_dir, '')}
+    counts_file = run_dir / 'recording' / 'counts.json'
+    if counts_file.exists():
+        summary['recorded_counts'] = json.loads(counts_file.read_text())
+    if not args.no_compare:
+        proc_log, proc_wall = fly_in_process(scenario, config_dir)
+        summary['in_process_wall_s'] = proc_wall
+        summary['in_process_rtf'] = scenario.duration_s / proc_wall
+        summary['ros_vs_in_process'] = compare(ros_log, proc_log)
+        proc_log.save_npz(run_dir / 'flight_in_process.npz')
+    (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2, default=float))
+    print_summary(summary, run_dir)
+    return 0
+
+
+def fly_in_process(scenario, config_dir):
+    """The same scenario with the cores in one process, built from the same config files."""
+    from cpg_controller.controller import ControllerSettings
+    from cpg_flight_sim.params import load_vehicle_config
+    from cpg_network.network import default_network
+
+    from .analysis.progress import ProgressBar
+    from .closed_loop import ClosedLoop
+    settings = controller_settings_from_params_file(config_dir / 'flight_controller.yaml')
+    cpg_params = config_dir / 'cpg_network.yaml'
+    seed = _ros_param(cpg_params, 'cpg_network', 'seed', 0)
+    network = default_network(params_file=cpg_params,
+                              rng=np.random.default_rng(seed) if seed >= 0 else None)
+    loop = ClosedLoop(scenario=scenario, settings=settings or ControllerSettings(),
+                      vehicle=load_vehicle_config(str(config_dir / 'vehicle.yaml')),
+                      network=network)
+    bar = ProgressBar(total=scenario.duration_s, desc=f'{scenario.name} in one process',
+                      unit='s sim')
+    t0 = time.monotonic()
+    try:
+        log = loop.run(scenario.duration_s, progress=lambda t, T: bar.set(t))
+    finally:
+        bar.close()
+    return log, time.monotonic() - t0
+
+
+def _ros_param(path, node, name, default):
+    import yaml
+    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
+    return (data.get(node) or {}).get('ros__parameters', {}).get(name, default)
+
+
+def controller_settings_from_params_file(path):
+    """ControllerSettings from flight_controller.yaml (what the node starts with)."""
+    import yaml
+    from cpg_controller.controller import ControllerSettings
+    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
+    params = dict((data.get('flight_controller') or {}).get('ros__parameters') or {})
+    for key in ('period_s', 'scenario_file', 'use_sim_time'):
+        params.pop(key, None)
+    return ControllerSettings.from_mapping(params)
+
+
+def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
+    f = summary['flight']
+    deg = math.degrees
+
+    def get(window, key, default=float('nan')):
+        return (f.get(window) or {}).get(key, default)
+    lines = [
+        f"scenario {summary['scenario']}: {summary['duration_s']:.0f} s over ROS in "
+        f"{summary['ros_wall_s']:.1f} s wall (real-time factor {summary['ros_lockstep_rtf']:.2f})",
+        f"ground contact: {f['ground']['contact']}   non-finite: {not f['nonfinite']['finite']}",
+        f"altitude gain 0-10 s: {get('ascent', 'altitude_gain_m'):.2f} m",
+        f"turn 15-20 s: mean roll {get('turn_steady', 'mean_roll_deg'):.1f} deg, "
+        f"mean yaw rate {get('turn_steady', 'mean_yaw_rate_deg_s'):.1f} deg/s",
+    ]
+    final = f.get('final') or {}
+    if final:
+        lines.append(f"final: roll {final.get('roll_deg', float('nan')):.1f} deg, "
+                     f"yaw rate {final.get('yaw_rate_deg_s', float('nan')):.1f} deg/s")
+    if 'ros_vs_in_process' in summary:
+        c = summary['ros_vs_in_process']
+        lines.append(f"in-process vs ROS: largest state deviation "
+                     f"{c.get('max_abs_state_deviation', float('nan')):.3g} over "
+                     f"{c.get('samples', 0)} samples (in-process real-time factor "
+                     f"{summary['in_process_rtf']:.1f})")
+    lines.append(f'run folder: {run_dir}')
+    del deg
+    print('\n'.join(lines), flush=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
