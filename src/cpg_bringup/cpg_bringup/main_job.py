@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import pathlib
 import sys
@@ -81,7 +80,8 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
         NodeSpec('cpg_flight_sim', 'flight_sim_node', name='flight_sim',
                  params_files=[_config_file(cfg, 'flight_sim.yaml')],
                  parameters=dict({'pacing': 'lockstep',
-                                  'vehicle_config': _config_file(cfg, 'vehicle.yaml')},
+                                  'vehicle_config': _config_file(cfg, 'vehicle.yaml'),
+                                  'required_subscribers': SIM_SUBSCRIBERS},
                                  **_initial_state_parameters(scenario)),
                  stop_order=2),
         NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
@@ -94,6 +94,13 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
                  stop_order=0),
     ]
 
+
+# The simulator starts the flight only once these readers have matched (the controller
+# and the recorder on odom, the recorder on the rest), so the recording holds t = 0.
+SIM_SUBSCRIBERS = ['odom=2', 'imu=1', 'aero_wrench=1', 'wingtips=1', 'wingtips_world=1',
+                   '/clock=1']
+# Topics of the CPG and the controller the graph must show before the simulator starts.
+STACK_TOPICS = ('/joint_commands', '/cpg_state', '/cpg_parameters', '/flight_mode')
 
 # Subscribed by the recorder before any publisher exists, so the first messages
 # (the controller's first parameters, the first odometry) are not missed.
@@ -147,13 +154,18 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
     """Run the four nodes until /clock passes the scenario's duration. Returns wall seconds."""
     from .analysis.progress import ProgressBar
     env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    specs = node_specs(scenario, scenario_file, config_dir, run_dir)
+    recorder, sim, cpg, controller = node_specs(scenario, scenario_file, config_dir, run_dir)
     with Launcher(run_dir, env=env) as launcher:
-        launcher.start(specs[0])
+        launcher.start(recorder)
         with launcher.graph() as g:
             launcher.wait_until(lambda: g.has_node('/recorder'), 20.0, 'the recorder to start')
-        for spec in specs[1:]:
-            launcher.start(spec)
+            # The CPG and the controller first, the simulator (which starts the flight,
+            # once its readers have matched) last: the recording holds every message.
+            launcher.start(cpg)
+            launcher.start(controller)
+            launcher.wait_until(lambda: all(g.publishers(t) for t in STACK_TOPICS), 30.0,
+                                'the CPG and controller publishers to appear')
+        launcher.start(sim)
         os.environ['ROS_DOMAIN_ID'] = str(domain_id)
         watch = ClockWatch(dict(os.environ, **env))
         bar = ProgressBar(total=scenario.duration_s, desc=f'{scenario.name} over ROS',
@@ -201,11 +213,37 @@ def compare(ros_log, proc_log) -> dict:
     return out
 
 
+def published_counts(log_dir: pathlib.Path) -> dict:
+    """Messages each node says it published (its `published_counts {...}` exit line), summed
+    per topic over the nodes."""
+    sent = {}
+    for log in sorted(log_dir.glob('*.log')):
+        for line in log.read_text(errors='replace').splitlines():
+            if line.startswith('published_counts '):
+                for topic, n in json.loads(line[len('published_counts '):]).items():
+                    sent[topic] = sent.get(topic, 0) + int(n)
+    return sent
+
+
+def topic_counts(run_dir: pathlib.Path, recorded: dict) -> dict:
+    """Per topic: sent by the nodes, held by the recording, and the difference."""
+    sent = published_counts(run_dir / 'logs')
+    rec = {t: v['count'] for t, v in recorded.get('topics', {}).items()}
+    out = {}
+    for topic in sorted(set(sent) & set(rec)):
+        out[topic] = {'sent': sent[topic], 'recorded': rec[topic],
+                      'lost': sent[topic] - rec[topic]}
+    return out
+
+
 def analyse(log, scenario, run_dir: pathlib.Path, label: str) -> dict:
     from .analysis import figures, metrics
     windows = {'ascent': (0.0, 10.0), 'turn_entry': (10.0, 15.0),
                'turn_steady': (15.0, 20.0), 'recovery': (20.0, scenario.duration_s),
                'final_2s': (max(0.0, scenario.duration_s - 2.0), scenario.duration_s)}
+    # Windows of the paper's 30-s flight; a shorter scenario keeps those it reaches.
+    end = float(log.t[-1])
+    windows = {k: (a, min(b, end)) for k, (a, b) in windows.items() if a < end}
     summary = metrics.summary(log, windows=windows)
     paths = [figures.body_states(log, run_dir / f'body_states{label}.png'),
              figures.cpg_outputs(log, run_dir / f'cpg_outputs{label}.png'),
@@ -272,6 +310,7 @@ def _main(args) -> int:
     counts_file = run_dir / 'recording' / 'counts.json'
     if counts_file.exists():
         summary['recorded_counts'] = json.loads(counts_file.read_text())
+        summary['topic_counts'] = topic_counts(run_dir, summary['recorded_counts'])
     if not args.no_compare:
         proc_log, proc_wall = fly_in_process(scenario, config_dir)
         summary['in_process_wall_s'] = proc_wall
@@ -328,7 +367,6 @@ def controller_settings_from_params_file(path):
 
 def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
     f = summary['flight']
-    deg = math.degrees
 
     def get(window, key, default=float('nan')):
         return (f.get(window) or {}).get(key, default)
@@ -342,16 +380,22 @@ def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
     ]
     final = f.get('final') or {}
     if final:
-        lines.append(f"final: roll {final.get('roll_deg', float('nan')):.1f} deg, "
-                     f"yaw rate {final.get('yaw_rate_deg_s', float('nan')):.1f} deg/s")
+        lines.append(f"final (t = {final.get('t_end_s', float('nan')):.1f} s): roll "
+                     f"{final.get('final_roll_deg', float('nan')):.1f} deg, yaw rate "
+                     f"{final.get('final_yaw_rate_deg_s', float('nan')):.1f} deg/s, altitude "
+                     f"{final.get('final_altitude_m', float('nan')):.1f} m")
     if 'ros_vs_in_process' in summary:
         c = summary['ros_vs_in_process']
         lines.append(f"in-process vs ROS: largest state deviation "
                      f"{c.get('max_abs_state_deviation', float('nan')):.3g} over "
                      f"{c.get('samples', 0)} samples (in-process real-time factor "
                      f"{summary['in_process_rtf']:.1f})")
+    counts = summary.get('topic_counts') or {}
+    if counts:
+        lines.append('topic                 sent  recorded  lost')
+        lines += [f'{t:<18} {c["sent"]:>7} {c["recorded"]:>9} {c["lost"]:>5}'
+                  for t, c in counts.items()]
     lines.append(f'run folder: {run_dir}')
-    del deg
     print('\n'.join(lines), flush=True)
 
 

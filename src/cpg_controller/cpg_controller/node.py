@@ -16,6 +16,7 @@ setting.
 """
 from __future__ import annotations
 
+import json
 import math
 
 import rclpy
@@ -72,6 +73,7 @@ class FlightControllerNode(Node):
         self._pub_params = self.create_publisher(CpgParameters, 'cpg_parameters', 100)
         self._pub_mode = self.create_publisher(String, 'flight_mode', latched)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.published_counts = count_publications(self)
         self.create_subscription(Odometry, 'odom', self._on_odom, 100)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -215,6 +217,24 @@ def command_to_msg(command, stamp, period_s: float) -> CpgParameters:
     return msg
 
 
+def count_publications(node) -> dict:
+    """Wrap every publisher of `node` to count its messages, per topic.
+
+    The node prints the counts at exit (`published_counts {...}`) so that a run can
+    compare what was sent with what a recording holds.
+    """
+    counts = {}
+    for pub in node.publishers:
+        topic = pub.topic_name
+        counts.setdefault(topic, 0)
+
+        def counted(msg, _publish=pub.publish, _topic=topic):
+            _publish(msg)
+            counts[_topic] += 1
+        pub.publish = counted
+    return counts
+
+
 def main(args=None):
     rclpy.init(args=args)
     node = None
@@ -229,6 +249,7 @@ def main(args=None):
         raise SystemExit(2)
     finally:
         if node is not None:
+            print('published_counts ' + json.dumps(node.published_counts), flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
 

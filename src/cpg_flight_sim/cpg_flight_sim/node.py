@@ -50,6 +50,7 @@ state rebuild the simulator and reset it to t = 0.
 from __future__ import annotations
 
 from collections import deque
+import json
 import math
 import time
 from typing import Optional
@@ -169,6 +170,10 @@ class FlightSimNode(Node):
         self._pub_tips_w = self.create_publisher(PoseArray, 'wingtips_world', state_qos)
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', clock_qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.published_counts = count_publications(self)
+        self._start_gate = self._parse_required_subscribers(
+            self.get_parameter('required_subscribers').value)
+        self._gate_since = time.monotonic()
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                              reliable_cmd)
         self._srv = self.create_service(Trigger, '~/reset', self._on_reset)
@@ -205,6 +210,10 @@ class FlightSimNode(Node):
             'and the command period (default: vehicle config sim.step_s)', 1e-5, 0.01))
         d('pacing', 'lockstep', _desc("'lockstep' (deterministic) or 'realtime' (wall clock "
                                       'x real_time_factor)', read_only=True))
+        d('required_subscribers', [''], _desc(
+            "lockstep: publish nothing and do not start until each listed output has that "
+            "many matched subscribers, as 'topic=N' (e.g. 'odom=2'); [''] = start at once. "
+            'A recorder then holds the flight from t = 0', read_only=True))
         d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
                                                0.01, 100.0))
         for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
@@ -479,7 +488,43 @@ class FlightSimNode(Node):
         self._sim.set_command(cmd.pos, cmd.vel, stamp=cmd.stamp_ns * 1e-9)
         self._applied = cmd
 
+    def _parse_required_subscribers(self, entries):
+        """[(publisher, n)] from 'topic=N' entries; a clear error names a bad entry."""
+        by_topic = {p.topic_name: p for p in self.publishers}
+        gate = []
+        for entry in entries:
+            if not entry:
+                continue
+            topic, sep, n = entry.partition('=')
+            name = topic if topic.startswith('/') else '/' + topic
+            if not sep or not n.strip().isdigit() or name not in by_topic:
+                raise ValueError(
+                    f"required_subscribers: {entry!r} is not 'topic=N' with one of "
+                    f"{', '.join(sorted(by_topic))} and a whole number N")
+            gate.append((by_topic[name], int(n)))
+        return gate
+
+    def _gate_closed(self) -> bool:
+        """True while a required subscriber has not matched yet (lockstep start gate)."""
+        if not self._start_gate:
+            return False
+        missing = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._start_gate
+                   if p.get_subscription_count() < n]
+        if not missing:
+            self.get_logger().info('lockstep start: every required subscriber has matched')
+            self._start_gate = []
+            return False
+        waited = time.monotonic() - self._gate_since
+        if waited > self._input_timeout:
+            self.get_logger().warning(
+                'lockstep start: still waiting for subscribers: ' + ', '.join(
+                    f'{t} has {have} of {n}' for t, have, n in missing),
+                throttle_duration_sec=5.0)
+        return True
+
     def _pump_lockstep(self, force_continue=False):
+        if self._gate_closed():
+            return
         sim = self._sim
         budget = self._max_steps
         while budget > 0 and not sim.terminated:
@@ -527,6 +572,8 @@ class FlightSimNode(Node):
             return
         now = time.monotonic()
         if self.pacing == 'lockstep':
+            if self._gate_closed():
+                return
             if self._wait_since is None:
                 self._pump_lockstep()          # start-up, and what a budget left over
             if self._wait_since is not None:
@@ -742,6 +789,24 @@ class FlightSimNode(Node):
         return dict(self._counts)
 
 
+def count_publications(node) -> dict:
+    """Wrap every publisher of `node` to count its messages, per topic.
+
+    The node prints the counts at exit (`published_counts {...}`) so that a run can
+    compare what was sent with what a recording holds.
+    """
+    counts = {}
+    for pub in node.publishers:
+        topic = pub.topic_name
+        counts.setdefault(topic, 0)
+
+        def counted(msg, _publish=pub.publish, _topic=topic):
+            _publish(msg)
+            counts[_topic] += 1
+        pub.publish = counted
+    return counts
+
+
 def main(args=None):
     rclpy.init(args=args)
     node = None
@@ -760,6 +825,7 @@ def main(args=None):
             raise
     finally:
         if node is not None:
+            print('published_counts ' + json.dumps(node.published_counts), flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
 

@@ -40,6 +40,7 @@ the next CPG step, on top of the parameters in effect (including the topic's).
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 
@@ -253,6 +254,7 @@ class CpgNetworkNode(Node):
         self._pub_state = self.create_publisher(
             CpgState, 'cpg_state', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.published_counts = count_publications(self)
         self.create_subscription(CpgParametersMsg, PARAMETERS_TOPIC, self._on_cpg_parameters,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -512,6 +514,24 @@ class CpgNetworkNode(Node):
         self._pub_diag.publish(arr)
 
 
+def count_publications(node) -> dict:
+    """Wrap every publisher of `node` to count its messages, per topic.
+
+    The node prints the counts at exit (`published_counts {...}`) so that a run can
+    compare what was sent with what a recording holds.
+    """
+    counts = {}
+    for pub in node.publishers:
+        topic = pub.topic_name
+        counts.setdefault(topic, 0)
+
+        def counted(msg, _publish=pub.publish, _topic=topic):
+            _publish(msg)
+            counts[_topic] += 1
+        pub.publish = counted
+    return counts
+
+
 def main(args=None):
     rclpy.init(args=args)
     node = None
@@ -531,6 +551,7 @@ def main(args=None):
             raise
     finally:
         if node is not None:
+            print('published_counts ' + json.dumps(node.published_counts), flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
 
