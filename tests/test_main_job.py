@@ -1,0 +1,95 @@
+"""The main job end to end on a short scenario: four installed nodes in lockstep, recorded.
+
+What a user of `make run` relies on: the run folder, a recording from t = 0 in which
+every message decodes and nothing the nodes sent is missing, the summary, the figures,
+and the same flight as the cores in one process.
+"""
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCENARIO = """
+name: short_check
+duration_s: 1.5
+initial_state:
+  position_ned_m: [0.0, 0.0, -30.0]
+  velocity_body_m_s: [5.3, 0.0, 1.6]
+  euler_deg: [0.0, 17.0, 0.0]
+settings: {mode: flapping}
+timeline:
+  - {t: 0.3, label: frequency step, set: {frequency_hz: 9.5}}
+  - {t: 1.0, label: roll command, ramp_s: 0.5, set: {roll_ref_deg: 5.0}}
+"""
+
+
+@pytest.fixture(scope='module')
+def run_dir(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('main_job')
+    config = tmp / 'config'
+    shutil.copytree(ROOT / 'config', config)
+    (config / 'scenarios' / 'short_check.yaml').write_text(SCENARIO)
+    out = tmp / 'runs'
+    proc = subprocess.run(
+        [sys.executable, '-m', 'cpg_bringup.main_job', '--scenario', 'short_check',
+         '--config-dir', str(config), '--out', str(out), '--domain-id', '141'],
+        cwd=ROOT, capture_output=True, text=True, timeout=240,
+        env=dict(os.environ, CPG_FLIGHT_ROOT=str(ROOT)))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    runs = list(out.iterdir())
+    assert len(runs) == 1
+    return runs[0], proc.stdout
+
+
+def test_run_folder_holds_recording_summary_and_figures(run_dir):
+    path, _ = run_dir
+    for name in ('summary.json', 'body_states.png', 'cpg_outputs.png', 'ground_track.png',
+                 'flight_path_3d.png', 'flight_ros.npz', 'recording/metadata.yaml'):
+        assert (path / name).is_file(), name
+    assert list((path / 'recording').glob('*.mcap'))
+    assert {p.name for p in (path / 'logs').glob('*.log')} == {
+        'recorder.log', 'flight_sim.log', 'cpg_network.log', 'flight_controller.log'}
+
+
+def test_ros_flight_equals_the_in_process_flight(run_dir):
+    path, stdout = run_dir
+    summary = json.loads((path / 'summary.json').read_text())
+    cmp = summary['ros_vs_in_process']
+    assert cmp['samples'] == 151                     # every 10 ms odometry of 1.5 s
+    assert cmp['t_span_s'] == [0.0, 1.5]
+    assert cmp['max_abs_state_deviation'] < 1e-6
+    assert 'largest state deviation' in stdout
+
+
+def test_every_sent_message_is_recorded_and_decodes(run_dir):
+    from mcap_ros2.reader import read_ros2_messages
+    path, stdout = run_dir
+    counts = json.loads((path / 'summary.json').read_text())['topic_counts']
+    for topic in ('/joint_commands', '/cpg_parameters', '/cpg_state', '/odom', '/imu',
+                  '/aero_wrench', '/clock'):
+        assert counts[topic]['sent'] > 0 and counts[topic]['lost'] == 0, (topic, counts[topic])
+    decoded = {}
+    for mcap in sorted((path / 'recording').glob('*.mcap')):
+        for m in read_ros2_messages(str(mcap)):
+            decoded[m.channel.topic] = decoded.get(m.channel.topic, 0) + 1
+    for topic, c in counts.items():
+        assert decoded.get(topic, 0) == c['recorded'], topic
+    assert 'sent  recorded  lost' in stdout
+
+
+def test_recording_starts_at_t0_and_commands_follow_the_cpg(run_dir):
+    from cpg_bringup.recording.reader import load
+    path, _ = run_dir
+    tables = load(path / 'recording', cache=False)
+    odom = tables['/odom']
+    assert odom.t[0] == 0.0
+    js = tables['/joint_commands']
+    steps = np.round(np.diff(np.unique(js.t)) / 1e-3)
+    assert np.all(steps == 1)                        # one command per 1 ms CPG step
+    assert js.t[0] == 0.0 and js.t[-1] >= 1.49
