@@ -126,8 +126,10 @@ class ClockWatch:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         self._rclpy = rclpy
+        self.terminal_event = ''
         self.context = Context()
         rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('main_job_clock_watch', context=self.context,
@@ -136,11 +138,20 @@ class ClockWatch:
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def _on_clock(self, msg):
         self.t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
+    def _on_diagnostics(self, msg):
+        # The simulator reports a terminal event (ground, divergence) here, then stops.
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == 'terminal_event' and kv.value:
+                    self.terminal_event = kv.value
 
     def spin(self, timeout_s: float = 0.05):
         self.executor.spin_once(timeout_sec=timeout_s)
@@ -151,7 +162,9 @@ class ClockWatch:
 
 
 def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s):
-    """Run the four nodes until /clock passes the scenario's duration. Returns wall seconds."""
+    """Run the four nodes until /clock passes the scenario's duration (or the simulator
+    reports a terminal event). Returns (wall seconds, simulated seconds reached, the
+    simulator's terminal event or '')."""
     from .analysis.progress import ProgressBar
     env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     recorder, sim, cpg, controller = node_specs(scenario, scenario_file, config_dir, run_dir)
@@ -173,7 +186,7 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
         t_wall = time.monotonic()
         last_progress, last_t = t_wall, -1.0
         try:
-            while watch.t < scenario.duration_s:
+            while watch.t < scenario.duration_s and not watch.terminal_event:
                 launcher.check()
                 watch.spin(0.05)
                 bar.set(min(watch.t, scenario.duration_s))
@@ -188,10 +201,12 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
             bar.close()
             watch.close()
         wall = time.monotonic() - t_wall
+        if watch.terminal_event:
+            print(f'the flight ended early: {watch.terminal_event}', flush=True)
         # Let the last messages reach the recorder before stopping.
         time.sleep(0.5)
         launcher.stop_all()
-    return wall
+    return wall, min(watch.t, scenario.duration_s), watch.terminal_event
 
 
 def compare(ros_log, proc_log) -> dict:
@@ -230,7 +245,8 @@ def topic_counts(run_dir: pathlib.Path, recorded: dict) -> dict:
     sent = published_counts(run_dir / 'logs')
     rec = {t: v['count'] for t, v in recorded.get('topics', {}).items()}
     out = {}
-    for topic in sorted(set(sent) & set(rec)):
+    # /rosout and /parameter_events are written by rcl itself (and by the recorder).
+    for topic in sorted((set(sent) & set(rec)) - {'/rosout', '/parameter_events'}):
         out[topic] = {'sent': sent[topic], 'recorded': rec[topic],
                       'lost': sent[topic] - rec[topic]}
     return out
@@ -298,14 +314,15 @@ def _main(args) -> int:
     run_dir.mkdir(parents=True, exist_ok=False)
     domain = args.domain_id if args.domain_id is not None else 60 + os.getpid() % 40
     print(f'run folder: {run_dir}  (ROS_DOMAIN_ID={domain})', flush=True)
-    wall = fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain,
-                        args.stall_timeout)
+    wall, reached, terminal = fly_over_ros(scenario, scenario_file, config_dir, run_dir,
+                                           domain, args.stall_timeout)
     ros_log = from_recording(run_dir / 'recording', t_end=scenario.duration_s)
+    ros_log.termination = terminal
     ros_log.events = [(e.t, e.label) for e in scenario.events]
     ros_log.save_npz(run_dir / 'flight_ros.npz')
     summary = {'scenario': scenario.name, 'scenario_file': str(scenario_file),
-               'duration_s': scenario.duration_s, 'ros_wall_s': wall,
-               'ros_lockstep_rtf': scenario.duration_s / wall,
+               'duration_s': scenario.duration_s, 'simulated_s': reached, 'ros_wall_s': wall,
+               'ros_lockstep_rtf': reached / wall,
                'flight': analyse(ros_log, scenario, run_dir, '')}
     counts_file = run_dir / 'recording' / 'counts.json'
     if counts_file.exists():
@@ -371,7 +388,8 @@ def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
     def get(window, key, default=float('nan')):
         return (f.get(window) or {}).get(key, default)
     lines = [
-        f"scenario {summary['scenario']}: {summary['duration_s']:.0f} s over ROS in "
+        f"scenario {summary['scenario']}: {summary['simulated_s']:.2f} of "
+        f"{summary['duration_s']:.0f} s over ROS in "
         f"{summary['ros_wall_s']:.1f} s wall (real-time factor {summary['ros_lockstep_rtf']:.2f})",
         f"ground contact: {f['ground']['contact']}   non-finite: {not f['nonfinite']['finite']}",
         f"altitude gain 0-10 s: {get('ascent', 'altitude_gain_m'):.2f} m",
