@@ -104,7 +104,9 @@ class RecorderNode(Node):
 
     def _declare_parameters(self) -> dict:
         def d(name, default, text, rng=None, ptype=None):
-            desc = ParameterDescriptor(description=text)
+            # Read once here: read-only, so that a change at run time is refused with a
+            # reason instead of being accepted and silently ignored.
+            desc = ParameterDescriptor(description=text, read_only=True)
             if isinstance(rng, FloatingPointRange):
                 desc.floating_point_range = [rng]
             elif isinstance(rng, IntegerRange):
