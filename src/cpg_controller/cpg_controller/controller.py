@@ -26,6 +26,12 @@ Laws (each gain is a field of `ControllerSettings`; angles in rad):
   the flapping-angle bias from the flight-path-angle error; integral-only on the
   wing pitch bias from the wing angle-of-attack error, for a constant wing angle
   of attack (Section II.C, end).
+* Beyond the paper, glide hold through the transition: after the switch to
+  flapping the glide PIDs keep acting on the biases, their outputs faded linearly to
+  zero over `glide_fade_s` seconds (0: off at the switch, the paper's law). The
+  flapping oscillation regrows from rest only a few tenths of a second after the
+  switch; without the fade the biases snap back and nothing holds the body's pitch
+  meanwhile (docs/gain_search.md).
 
 The transition between gliding and flapping ramps sigma linearly over
 `transition_s` (sigma = -1 .. +1); the Hopf radius follows sqrt(max(sigma, 0)) rho,
@@ -163,6 +169,7 @@ class ControllerSettings:
     glide_kd_flap: float = 0.0
     glide_ki_pitch: float = 0.0
     glide_bias_limit: float = _deg(30.0)
+    glide_fade_s: float = 0.0          # glide PIDs fade out over this after the switch (beyond the paper)
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -191,7 +198,7 @@ class ControllerSettings:
             raise ValueError(
                 f'split_cycle_delta_rad_s = {self.split_cycle_delta_rad_s}: must be in '
                 f'[0, omega/2) = [0, {omega / 2.0:.3f}) rad/s (Eq. 3 needs omega - 2 delta > 0)')
-        for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit'):
+        for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
         if self.lead_lag_diff_limit >= self.amp_lead_lag:
@@ -289,6 +296,7 @@ class ControllerState:
     flap_pid: _Pid = field(default_factory=_Pid)
     pitch_integral: float = 0.0
     roll_integral: float = 0.0
+    glide_weight: float = 0.0          # 1 while gliding, fading to 0 after the switch
     last_t: float | None = None
 
 
@@ -305,7 +313,9 @@ class FlightController:
             raise ValueError(f'period_s = {period_s}: must be a positive number of seconds')
         self.settings = settings or ControllerSettings()
         self.period_s = float(period_s)
-        self.state = ControllerState(sigma=1.0 if self.settings.mode == 'flapping' else -1.0)
+        gliding = self.settings.mode != 'flapping'
+        self.state = ControllerState(sigma=-1.0 if gliding else 1.0,
+                                     glide_weight=1.0 if gliding else 0.0)
         self.last_command: CpgCommand | None = None
 
     @property
@@ -370,12 +380,19 @@ class FlightController:
 
         biases = {'flap': s.bias_flap, 'pitch': s.bias_pitch, 'lead_lag': s.bias_lead_lag}
         if s.mode == 'gliding':
+            st.glide_weight = 1.0
+        elif s.glide_fade_s > 0.0:
+            st.glide_weight = max(0.0, st.glide_weight - dt / s.glide_fade_s)
+        else:
+            st.glide_weight = 0.0
+        if st.glide_weight > 0.0:
+            wg = st.glide_weight
             gamma = theta - vs.angle_of_attack_rad
             lim = s.glide_bias_limit
-            biases['lead_lag'] += st.lead_lag_pid.update(
+            biases['lead_lag'] += wg * st.lead_lag_pid.update(
                 s.glide_theta_ref - theta, q, dt, s.glide_kp_lead_lag, s.glide_ki_lead_lag,
                 s.glide_kd_lead_lag, lim)
-            biases['flap'] += st.flap_pid.update(
+            biases['flap'] += wg * st.flap_pid.update(
                 s.glide_gamma_ref - gamma, 0.0, dt, s.glide_kp_flap, s.glide_ki_flap,
                 s.glide_kd_flap, lim)
             if s.glide_ki_pitch > 0.0:
@@ -383,8 +400,7 @@ class FlightController:
                 st.pitch_integral = float(np.clip(
                     st.pitch_integral + s.glide_ki_pitch * (s.glide_alpha_w_ref - alpha_w) * dt,
                     -lim, lim))
-            biases['pitch'] += st.pitch_integral
-
+            biases['pitch'] += wg * st.pitch_integral
         amplitudes = {
             'right_flap': s.amp_flap, 'left_flap': s.amp_flap,
             'right_pitch': s.amp_pitch, 'left_pitch': s.amp_pitch,

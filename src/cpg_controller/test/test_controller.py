@@ -98,6 +98,32 @@ def test_glide_pitch_pid_moves_lead_lag_bias_against_the_error():
     assert a['left_lead_lag'] == a['right_lead_lag']
 
 
+def test_glide_pid_fades_out_after_the_switch_to_flapping():
+    """Beyond the paper: with glide_fade_s the glide PD keeps acting after the switch,
+    its output scaled by a weight falling linearly from 1 to 0 over glide_fade_s."""
+    s = ControllerSettings(mode='gliding', glide_kp_lead_lag=0.5, glide_fade_s=0.5)
+    c = FlightController(s, period_s=0.01)
+    glide = c.update(state(t=0.0, theta=D(10.0))).biases_rad['right_lead_lag']
+    assert glide == pytest.approx(s.bias_lead_lag - 0.5 * D(10.0))
+    c.set_settings(s.replace(mode='flapping'))
+    seen = []
+    for k in range(1, 61):
+        seen.append(c.update(state(t=0.01 * k, theta=D(10.0))).biases_rad['right_lead_lag'])
+    weights = [(b - s.bias_lead_lag) / (-0.5 * D(10.0)) for b in seen]
+    assert weights[0] == pytest.approx(1.0 - 0.01 / 0.5)
+    assert weights[24] == pytest.approx(0.5, abs=1e-9)          # t = 0.25 s after
+    assert all(a > b for a, b in zip(weights[:49], weights[1:50]))
+    assert weights[49:] == pytest.approx([0.0] * 11)              # gone at 0.5 s
+    # Default (0): the paper's law, the glide PID stops at the switch.
+    c = FlightController(s.replace(glide_fade_s=0.0), period_s=0.01)
+    c.update(state(t=0.0, theta=D(10.0)))
+    c.set_settings(s.replace(mode='flapping', glide_fade_s=0.0))
+    b = c.update(state(t=0.01, theta=D(10.0))).biases_rad['right_lead_lag']
+    assert b == pytest.approx(s.bias_lead_lag)
+    with pytest.raises(ValueError, match='glide_fade_s'):
+        ControllerSettings(glide_fade_s=-1.0)
+
+
 @pytest.mark.parametrize('change, match', [
     ({'frequency_hz': -1.0}, 'frequency_hz'),
     ({'mode': 'hover'}, 'mode'),

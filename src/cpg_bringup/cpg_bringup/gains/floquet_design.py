@@ -8,7 +8,14 @@ common phase) decide local stability. This module finds the orbit for a set of
 settings (settling, then Newton shooting) and returns the spectral radius; a
 Nelder-Mead search over chosen gains minimises it.
 
-Run:  python -m cpg_bringup.gains.floquet_design [--turn]
+The banked turn (`--turn`): the orbit with a given roll and heading rate is found
+by Newton on the map's state together with the two turn offsets, roll_ref and
+asym_delta (the lead-lag amplitude difference and the pitch-phase asymmetry then
+take the values that hold that roll and yaw rate), by continuation from straight
+flight (`turn_orbit`, `continuation`). The Nelder-Mead design then minimises the
+spectral radius at that orbit, re-solving the offsets for every candidate.
+
+Run:  python -m cpg_bringup.gains.floquet_design [--turn [--roll-deg 40 --yaw-rate-deg-s 95]]
 """
 from __future__ import annotations
 
@@ -83,26 +90,201 @@ def design(base: ControllerSettings, names: tuple, x0, z0=None, maxfev: int = 15
     return best, res.fun, memo['z']
 
 
+def yaw_rate(z: np.ndarray) -> float:
+    """Heading rate [rad/s] of map state z (Z-Y-X Euler kinematics)."""
+    phi, theta, q, r = z[3], z[4], z[6], z[7]
+    return float((q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta))
+
+
+def beat_heading_rate(P: LoopMap) -> float:
+    """Mean heading rate [rad/s] over the beat P just ran (heading starts at 0 in P)."""
+    from cpg_flight_sim.simulator import euler_from_state
+    psi = float(euler_from_state(P.loop.sim.state)[2])
+    return psi / (P.ticks * P.loop.options.control_period_s)
+
+
+def climb_rate(z: np.ndarray) -> float:
+    u, v, w, phi, theta = z[:5]
+    return float(u * math.sin(theta) - v * math.sin(phi) * math.cos(theta)
+                 - w * math.cos(phi) * math.cos(theta))
+
+
+def orbit_quantity(name: str, P: LoopMap, z: np.ndarray) -> float:
+    """A measured figure of the orbit through z, after P(z) ran: roll, heading_rate,
+    climb, speed [rad, rad/s, m/s]."""
+    if name == 'roll':
+        return float(z[3])
+    if name == 'heading_rate':
+        return beat_heading_rate(P)
+    if name == 'climb':
+        return climb_rate(z)
+    if name == 'speed':
+        return float(np.linalg.norm(z[:3]))
+    raise ValueError(f'unknown orbit quantity {name!r}')
+
+
+TURN_UNKNOWNS = ('roll_ref', 'asym_delta')
+
+
+def turn_orbit(P: LoopMap, base: ControllerSettings, roll: float, rate: float, x0: np.ndarray,
+               tol: float = 1e-7, max_iter: int = 12, unknowns: tuple = TURN_UNKNOWNS,
+               extra: dict | None = None):
+    """Banked orbit with roll `roll` (at the section) and mean heading rate `rate` over the
+    beat [rad, rad/s]: Newton on (z, settings `unknowns`) from x0 = (z, unknowns...).
+
+    extra: further constraints {quantity: target} (see orbit_quantity), one more
+    unknown each. Returns (x, residual); P is left with the solved settings."""
+    n = P.size
+    targets = dict(roll=roll, heading_rate=rate, **(extra or {}))
+    if len(targets) != len(unknowns):
+        raise ValueError(f'{len(unknowns)} unknowns {unknowns} for {len(targets)} constraints')
+    m = len(unknowns)
+
+    def settings(x):
+        return base.replace(**{k: float(v) for k, v in zip(unknowns, x[n:])})
+
+    def F(x):
+        P.settings = settings(x)
+        z = x[:n]
+        try:
+            Pz = P(z)
+        except FloatingPointError:      # the CPG refused the step: no orbit there
+            return np.full(n + m, np.nan)
+        c = [orbit_quantity(k, P, z) - v for k, v in targets.items()]
+        return np.concatenate([Pz - z, c])
+
+    eps = np.concatenate([P.default_eps(), np.full(m, 1e-5)])
+    x = np.asarray(x0, float).copy()
+    res = np.inf
+    for _ in range(max_iter):
+        f = F(x)
+        if not np.all(np.isfinite(f)):
+            return x, np.inf
+        res = float(np.max(np.abs(f)))
+        if res < tol:
+            break
+        J = np.empty((n + m, n + m))
+        for j in range(n + m):
+            dx = np.zeros(n + m)
+            dx[j] = eps[j]
+            J[:, j] = (F(x + dx) - f) / eps[j]
+        d = np.linalg.lstsq(J, -f, rcond=1e-10)[0]
+        step, xt = 1.0, x
+        for _ in range(8):
+            xt = x + step * d
+            ft = F(xt)
+            if np.all(np.isfinite(ft)) and np.max(np.abs(ft)) < res:
+                break
+            step *= 0.5
+        x = xt
+    P.settings = settings(x)
+    return x, res
+
+
+def continuation(P: LoopMap, base: ControllerSettings, roll: float, rate: float,
+                 steps: int = 10, z0=None, log=print):
+    """Turn orbits from straight flight to (roll, rate) in `steps` equal steps.
+
+    Returns the list of (s, x, residual, radius, multipliers)."""
+    P.settings = base
+    z = P.settle(beats=80) if z0 is None else np.asarray(z0, float)
+    x = np.concatenate([z, [0.0, 0.0]])
+    out = []
+    for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+        x, res = turn_orbit(P, base, s * roll, s * rate, x)
+        if not np.isfinite(res):
+            log(f's {s:.2f}: lost the orbit')
+            break
+        r, mu = radius(P, x[:P.size])
+        out.append((s, x.copy(), res, r, mu))
+        P(x[:P.size])
+        log(f's {s:.2f} residual {res:.1e} roll_ref {math.degrees(x[-2]):7.2f} deg asym_delta '
+            f'{math.degrees(x[-1]):6.2f} deg | {describe(x[:P.size])} | heading rate '
+            f'{math.degrees(beat_heading_rate(P)):.1f} deg/s V {np.linalg.norm(x[:3]):.2f} '
+            f'climb {climb_rate(x[:P.size]):.2f} m/s | radius {r:.4f} '
+            f'|mu| {np.round(np.abs(mu[:4]), 4)}')
+    return out
+
+
+def design_turn(base: ControllerSettings, names: tuple, x0, xt0: np.ndarray, roll: float,
+                rate: float, maxfev: int = 150, log=print):
+    """Nelder-Mead over `names` minimising the spectral radius at the banked orbit
+    (roll, rate); the turn offsets are re-solved for each candidate from xt0."""
+    P = LoopMap(base)
+    memo = {'x': np.asarray(xt0, float)}
+    t0 = time.time()
+    count = [0]
+
+    def cost(g):
+        b = base.replace(**dict(zip(names, map(float, g))))
+        x, res = turn_orbit(P, b, roll, rate, memo['x'], tol=1e-6, max_iter=6)
+        count[0] += 1
+        if not np.isfinite(res) or res > 1e-4:
+            return 10.0
+        r, _ = radius(P, x[:P.size])
+        if r < 1.0:
+            memo['x'] = x
+        if count[0] % 10 == 0:
+            log(f'  {count[0]} evaluations, {time.time() - t0:.0f} s: '
+                f'{dict(zip(names, np.round(g, 4)))} radius {r:.4f}')
+        return r
+
+    r0 = cost(np.asarray(x0, float))
+    log(f'start {dict(zip(names, np.round(x0, 4)))}: radius {r0:.4f}')
+    res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
+                   options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
+    best = base.replace(**dict(zip(names, map(float, res.x))))
+    log(f'best {dict(zip(names, np.round(res.x, 4)))}: radius {res.fun:.4f}')
+    return best, res.fun, memo['x']
+
+
 SLOW_TRIM = dict(frequency_hz=1 / 0.11, delta0_deg=-195.0, k_theta=-3.0, k_q=-0.1,
                  delta32_limit_deg=90.0)
 LATERAL = ('k_r', 'k_phi', 'k_p', 'k_asym_phi', 'k_asym_p')
 
 
+# The straight-flight design (python -m cpg_bringup.gains.floquet_design --maxfev 60).
+STRAIGHT_GAINS = dict(k_r=0.0499, k_phi=-1.1331, k_p=0.0006, k_asym_phi=0.0592, k_asym_p=0.0004)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--turn', action='store_true', help='design at the banked-turn orbit')
-    ap.add_argument('--roll-ref-deg', type=float, default=40.0)
+    ap.add_argument('--roll-deg', type=float, default=40.0, help='turn orbit roll [deg]')
+    ap.add_argument('--yaw-rate-deg-s', type=float, default=95.0, help='turn heading rate')
+    ap.add_argument('--steps', type=int, default=10, help='continuation steps to the turn')
+    ap.add_argument('--no-yaw-damping', action='store_true', help='turn with k_r r off')
     ap.add_argument('--maxfev', type=int, default=150)
     a = ap.parse_args(argv)
     base = ControllerSettings.from_mapping(SLOW_TRIM)
+    if not a.turn:
+        P = LoopMap(base)
+        z = P.settle(beats=60)
+        print('straight orbit (no lateral gains):', describe(z), flush=True)
+        r, mu = radius(P, z)
+        print('radius', round(r, 4), 'largest', np.round(mu[:4], 4), flush=True)
+        best, r, z = design(base, LATERAL, [0.02, -0.75, 0.004, 0.03, 0.002], z0=z,
+                            maxfev=a.maxfev)
+        print({k: v for k, v in to_people(best).items() if k in LATERAL}, 'radius', r)
+        return
+    base = ControllerSettings.from_mapping(dict(STRAIGHT_GAINS, yaw_damping=not a.no_yaw_damping),
+                                           base=base)
+    roll, rate = math.radians(a.roll_deg), math.radians(a.yaw_rate_deg_s)
     P = LoopMap(base)
-    z = P.settle(beats=60)
-    print('straight orbit (no lateral gains):', describe(z), flush=True)
-    r, mu = radius(P, z)
-    print('radius', round(r, 4), 'largest', np.round(mu[:4], 4), flush=True)
-    best, r, z = design(base, LATERAL, [0.02, -0.75, 0.004, 0.03, 0.002], z0=z,
-                        maxfev=a.maxfev)
-    print({k: v for k, v in to_people(best).items() if k in LATERAL}, 'radius', r)
+    path = continuation(P, base, roll, rate, steps=a.steps)
+    if not path or path[-1][0] < 1.0:
+        print('no turn orbit with the straight gains')
+        return
+    xt = path[-1][1]
+    best, r, xt = design_turn(base, LATERAL, [STRAIGHT_GAINS[k] for k in LATERAL], xt, roll,
+                              rate, maxfev=a.maxfev)
+    P = LoopMap(best)
+    x, res = turn_orbit(P, best, roll, rate, xt)
+    r, mu = radius(P, x[:P.size])
+    print({k: round(v, 4) for k, v in to_people(best).items() if k in LATERAL})
+    print(f'turn orbit: roll_ref {math.degrees(x[-2]):.2f} deg, asym_delta '
+          f'{math.degrees(x[-1]):.2f} deg, {describe(x[:P.size])}, radius {r:.4f}, '
+          f'|mu| {np.round(np.abs(mu[:6]), 4)}')
 
 
 if __name__ == '__main__':
