@@ -491,9 +491,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser('split-cycle', help='Fig. 4: split cycle by Eq. 3 and by the pattern layer')
     c.add_argument('--frequency-hz', type=float, default=9.0909, help='flapping frequency [Hz]')
-    c.add_argument('--fraction', type=float, default=0.5625,
-                   help='share of the period in the falling half (0.5 <= f < 1; 0.5625 = '
-                        'Eq. 3 with delta = 0.2 omega)')
+    c.add_argument('--fraction', type=float, default=0.625,
+                   help='share of the period in the falling half, f = omega / (2 (omega - '
+                        'delta)): 0.5 <= f < 1; 0.625 = Eq. 3 with delta = 0.2 omega')
     c.add_argument('--periods', type=float, default=6.0, help='periods simulated')
     c.add_argument('--dt', type=float, default=1e-4, help='CPG integration step [s]')
     c.add_argument('--exact-pattern', action='store_true',

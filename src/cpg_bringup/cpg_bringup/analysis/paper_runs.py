@@ -110,7 +110,7 @@ def _run_network(net, joint: str, t_end: float, dt: float):
     return t, y
 
 
-def split_cycle_run(frequency_hz: float = 9.0909, fraction: float = 0.5625,
+def split_cycle_run(frequency_hz: float = 9.0909, fraction: float = 0.625,
                     n_periods: float = 6.0, dt: float = 1e-4, joint: str = 'right_flap',
                     smooth: bool = True) -> dict:
     """Both split-cycle methods of Fig. 4 on configuration A, and their measured periods.
@@ -367,7 +367,9 @@ def analyse_changes(log, changes, signals=DEFAULT_SIGNALS, r2_min: float = 0.9,
             except ValueError as exc:
                 rec['error'] = f'{type(exc).__name__}: {exc}'
             try:
-                ba = sd.before_after(t, y, before, after, f_min_hz=0.05)
+                # peaks from the third bin up: the first two hold the window's trend
+                span = min(before[1] - before[0], after[1] - after[0])
+                ba = sd.before_after(t, y, before, after, f_min_hz=2.0 / max(span, 1e-9))
                 rec['before_after'] = {
                     side: {'window_s': [ba[side]['t0'], ba[side]['t1']],
                            'mean': ba[side]['mean'], 'std': ba[side]['std'],
