@@ -2,7 +2,8 @@
 # split-cycle on both flap joints made by the pattern layer (Section II.B, Fig. 4,
 # second method), the other joints plain sinusoids. first_half_fraction is the share
 # of the period spent going from the top of the stroke to the bottom (the v > 0
-# half of Eq. 3); 0.5625 = what Eq. (3) gives at 9 Hz with delta = 0.2 omega.
+# half of Eq. 3); the falling half of Eq. 3 lasts pi/(omega - delta), a fraction
+# omega / (2 (omega - delta)) of the period: 0.5625 is delta = omega / 9 (0.625 would be 0.2 omega).
 graph:
   builtin: configuration_a
 patterns:
