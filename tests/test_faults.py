@@ -1,17 +1,20 @@
 """Fault injection on the installed nodes, run as processes through the Launcher.
 
-Each test has a ROS_DOMAIN_ID of its own (180-185) and flies a few seconds of simulated
+Each test has a ROS_DOMAIN_ID of its own (180-187) and flies a few seconds of simulated
 time. What is injected and what must happen (docs/faults.md has the figures):
 
 * the CPG killed mid-flight in realtime pacing: the simulator's watchdog puts the wings in
   the safe state and says so on /diagnostics; a restarted CPG's commands flow again;
 * the CPG killed in lockstep: the simulator stops time, waits, and reports the wait on
-  /diagnostics and in its log naming joint_commands;
+  /diagnostics and in its log naming joint_commands; a CPG restarted in lockstep does not
+  get the flight going again (xfail, docs/faults.md);
 * the controller killed: the CPG reports the timeout, holds its last parameters, and the
   commands (and the flight) go on;
-* joint_commands flooded with malformed messages (NaN, inf, wrong lengths, unknown, missing
-  and duplicate names, stamps going backwards) at 10x the CPG's rate: every one refused and
-  counted by reason on /diagnostics, and the flight identical to a clean one;
+* malformed joint_commands (NaN, inf, wrong lengths, unknown, missing and duplicate names,
+  stamps going backwards): every one refused and counted by reason on /diagnostics, and
+  the flight identical to a clean one, bit for bit; the same at 10x the CPG's rate: the
+  simulator survives and counts, but the flight changes (xfail: valid commands are lost
+  with the flood, docs/faults.md);
 * invalid parameter sets sent to every node through /<node>/set_parameters: each refused
   with a reason, the value unchanged.
 
