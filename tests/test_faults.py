@@ -475,3 +475,23 @@ def test_invalid_parameters_are_refused_with_a_reason_and_change_nothing(tmp_pat
             assert not failures, failures
         finally:
             probe.close()
+
+
+# --------------------------------------------------------------------------- HIL bench
+def test_hil_bench_runs_and_prints_one_json_line(tmp_path):
+    """The realtime bench end to end, briefly: figures present (their values are measured
+    and reported, docs/faults.md, not asserted)."""
+    import json
+    import subprocess
+    import sys
+    proc = subprocess.run(
+        [sys.executable, '-m', 'cpg_bringup.hil_bench', '--seconds', '3', '--toggle-s', '0.25',
+         '--command-rate-hz', '200', '--domain-id', '188', '--out', str(tmp_path / 'hil')],
+        capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    print(proc.stdout)
+    assert result['lateness_ms']['n'] > 1000 and result['lateness_ms']['p50'] is not None
+    assert result['effect_latency_ms']['n'] >= 5 and result['toggles'] >= 10
+    assert result['command_rate_measured_hz'] == pytest.approx(200.0, rel=0.05)
+    assert 0.0 <= result['miss_fraction'] <= 1.0 and result['terminal_event'] == ''
