@@ -15,6 +15,14 @@ take the values that hold that roll and yaw rate), by continuation from straight
 flight (`turn_orbit`, `continuation`). The Nelder-Mead design then minimises the
 spectral radius at that orbit, re-solving the offsets for every candidate.
 
+Measured (docs/gain_search.md): straight orbit, no lateral gains, radius 1.134 (a
+lateral roll/yaw divergence); `--maxfev 60` gives STRAIGHT_GAINS, every lateral
+multiplier inside 0.94. Turn orbit (40 deg of roll, 95 deg/s at the section = 49.7
+deg/s mean over the beat, 7.8 m/s): radius 0.994 with STRAIGHT_GAINS; `--turn`
+gives 0.956 (k_r 0.0596, k_phi -1.5343, k_p 0.0014, k_asym_phi 0.1024, k_asym_p
+0.0001), yet in the map its orbit is lost at theta_ref +1 deg or k_q -0.09 (the
+straight gains' orbit survives +1 deg and -0.07), so it is not used.
+
 Run:  python -m cpg_bringup.gains.floquet_design [--turn [--roll-deg 40 --yaw-rate-deg-s 95]]
 """
 from __future__ import annotations
@@ -114,8 +122,10 @@ def orbit_quantity(name: str, P: LoopMap, z: np.ndarray) -> float:
     climb, speed [rad, rad/s, m/s]."""
     if name == 'roll':
         return float(z[3])
-    if name == 'heading_rate':
+    if name == 'heading_rate':           # mean over the beat
         return beat_heading_rate(P)
+    if name == 'section_heading_rate':   # at the section (beat start), Euler kinematics
+        return yaw_rate(z)
     if name == 'climb':
         return climb_rate(z)
     if name == 'speed':
@@ -128,14 +138,16 @@ TURN_UNKNOWNS = ('roll_ref', 'asym_delta')
 
 def turn_orbit(P: LoopMap, base: ControllerSettings, roll: float, rate: float, x0: np.ndarray,
                tol: float = 1e-7, max_iter: int = 12, unknowns: tuple = TURN_UNKNOWNS,
-               extra: dict | None = None):
+               extra: dict | None = None, rate_kind: str = 'heading_rate'):
     """Banked orbit with roll `roll` (at the section) and mean heading rate `rate` over the
     beat [rad, rad/s]: Newton on (z, settings `unknowns`) from x0 = (z, unknowns...).
+    rate_kind 'section_heading_rate' constrains the heading rate at the section instead
+    (what the first turn design used; the mean over the beat is the flight's figure).
 
     extra: further constraints {quantity: target} (see orbit_quantity), one more
     unknown each. Returns (x, residual); P is left with the solved settings."""
     n = P.size
-    targets = dict(roll=roll, heading_rate=rate, **(extra or {}))
+    targets = {'roll': roll, rate_kind: rate, **(extra or {})}
     if len(targets) != len(unknowns):
         raise ValueError(f'{len(unknowns)} unknowns {unknowns} for {len(targets)} constraints')
     m = len(unknowns)
@@ -182,7 +194,7 @@ def turn_orbit(P: LoopMap, base: ControllerSettings, roll: float, rate: float, x
 
 
 def continuation(P: LoopMap, base: ControllerSettings, roll: float, rate: float,
-                 steps: int = 10, z0=None, log=print):
+                 steps: int = 10, z0=None, log=print, rate_kind: str = 'heading_rate'):
     """Turn orbits from straight flight to (roll, rate) in `steps` equal steps.
 
     Returns the list of (s, x, residual, radius, multipliers)."""
@@ -191,7 +203,7 @@ def continuation(P: LoopMap, base: ControllerSettings, roll: float, rate: float,
     x = np.concatenate([z, [0.0, 0.0]])
     out = []
     for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
-        x, res = turn_orbit(P, base, s * roll, s * rate, x)
+        x, res = turn_orbit(P, base, s * roll, s * rate, x, rate_kind=rate_kind)
         if not np.isfinite(res):
             log(f's {s:.2f}: lost the orbit')
             break
@@ -207,7 +219,7 @@ def continuation(P: LoopMap, base: ControllerSettings, roll: float, rate: float,
 
 
 def design_turn(base: ControllerSettings, names: tuple, x0, xt0: np.ndarray, roll: float,
-                rate: float, maxfev: int = 150, log=print):
+                rate: float, maxfev: int = 150, log=print, rate_kind: str = 'heading_rate'):
     """Nelder-Mead over `names` minimising the spectral radius at the banked orbit
     (roll, rate); the turn offsets are re-solved for each candidate from xt0."""
     P = LoopMap(base)
@@ -217,7 +229,8 @@ def design_turn(base: ControllerSettings, names: tuple, x0, xt0: np.ndarray, rol
 
     def cost(g):
         b = base.replace(**dict(zip(names, map(float, g))))
-        x, res = turn_orbit(P, b, roll, rate, memo['x'], tol=1e-6, max_iter=6)
+        x, res = turn_orbit(P, b, roll, rate, memo['x'], tol=1e-6, max_iter=6,
+                            rate_kind=rate_kind)
         count[0] += 1
         if not np.isfinite(res) or res > 1e-4:
             return 10.0
@@ -251,7 +264,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--turn', action='store_true', help='design at the banked-turn orbit')
     ap.add_argument('--roll-deg', type=float, default=40.0, help='turn orbit roll [deg]')
-    ap.add_argument('--yaw-rate-deg-s', type=float, default=95.0, help='turn heading rate')
+    ap.add_argument('--yaw-rate-deg-s', type=float, default=95.0,
+                    help='turn heading rate [deg/s] at the section (the beat start)')
     ap.add_argument('--steps', type=int, default=10, help='continuation steps to the turn')
     ap.add_argument('--no-yaw-damping', action='store_true', help='turn with k_r r off')
     ap.add_argument('--maxfev', type=int, default=150)
@@ -271,17 +285,22 @@ def main(argv=None):
                                            base=base)
     roll, rate = math.radians(a.roll_deg), math.radians(a.yaw_rate_deg_s)
     P = LoopMap(base)
-    path = continuation(P, base, roll, rate, steps=a.steps)
+    # Newton from straight flight converges with the heading rate taken at the section
+    # (the beat start); the mean over the beat, the flight's figure, is printed too.
+    kind = 'section_heading_rate'
+    path = continuation(P, base, roll, rate, steps=a.steps, rate_kind=kind)
     if not path or path[-1][0] < 1.0:
         print('no turn orbit with the straight gains')
         return
     xt = path[-1][1]
     best, r, xt = design_turn(base, LATERAL, [STRAIGHT_GAINS[k] for k in LATERAL], xt, roll,
-                              rate, maxfev=a.maxfev)
+                              rate, maxfev=a.maxfev, rate_kind=kind)
     P = LoopMap(best)
-    x, res = turn_orbit(P, best, roll, rate, xt)
+    x, res = turn_orbit(P, best, roll, rate, xt, rate_kind=kind)
     r, mu = radius(P, x[:P.size])
+    P(x[:P.size])
     print({k: round(v, 4) for k, v in to_people(best).items() if k in LATERAL})
+    print(f'mean heading rate over the beat {math.degrees(beat_heading_rate(P)):.1f} deg/s')
     print(f'turn orbit: roll_ref {math.degrees(x[-2]):.2f} deg, asym_delta '
           f'{math.degrees(x[-1]):.2f} deg, {describe(x[:P.size])}, radius {r:.4f}, '
           f'|mu| {np.round(np.abs(mu[:6]), 4)}')
