@@ -138,9 +138,13 @@ class ClosedLoop:
         cmd_t = np.empty(n)
         pos = np.empty((n, 6))
         vel = np.empty((n, 6))
+        # Stamps from step counts, as the simulator computes its own time (k h): an
+        # accumulated CPG time drifts (1e-12 s by 8 s), past the simulator's stamp
+        # tolerance, and would shift every command by a step (the nodes stamp in ns).
+        k0 = self.tick * n * self._sim_per_cpg
         for i in range(n):
             p, v = self.cpg.outputs()
-            cmd_t[i] = self.cpg.t
+            cmd_t[i] = (k0 + i * self._sim_per_cpg) * self.sim.h
             pos[i] = p[self._to_sim]
             vel[i] = v[self._to_sim]
             self.cpg.step(o.cpg_step_s)
