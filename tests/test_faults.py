@@ -114,6 +114,7 @@ def test_realtime_cpg_killed_watchdog_safe_state_then_restart(tmp_path):
             probe.wait(recovered, 5, 'watchdog released', launcher.check)
             s = fh.last_status(diags, 'simulator')
             assert s[2] == DiagnosticStatus.OK and int(s[1]['watchdog_trips']) == 1
+            time.sleep(0.3)
             moving = [tips(m) for t, m in list(wing) if t > s[0]]
             assert np.ptp(np.array(moving)[:, 0, 2]) > 0.01        # right tip flaps again
             print(f'commands again {t_flow - t_restart:.2f} s after the restart')
@@ -212,6 +213,8 @@ def test_controller_killed_cpg_holds_last_parameters(tmp_path):
             lockstep_stack(launcher, cpg={'input_timeout_s': 0.5})
             probe.wait(lambda: clock_s(clock) > 0.8, 40, 'simulated time 0.8 s',
                        launcher.check)
+            probe.wait(lambda: fh.last_status(diags, 'cpg_network') is not None, 5,
+                       'a CPG status', launcher.check)
             timeouts_before = int(fh.last_status(diags, 'cpg_network')[1]['timeouts'])
             t_kill = kill(launcher, 'flight_controller')
             last_set = sets[-1][1]
