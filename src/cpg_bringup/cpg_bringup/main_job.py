@@ -24,6 +24,7 @@ import sys
 import time
 
 import numpy as np
+import yaml
 
 from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executable
 
@@ -291,7 +292,7 @@ def main(argv=None) -> int:
     try:
         return _main(args)
     except (JobError, LaunchError, NodeDied, ValueError) as error:
-        print(f'make run: {error}', file=sys.stderr)
+        print(f'make run: {" ".join(str(error).split())}', file=sys.stderr)  # one line
         return 2
     except KeyboardInterrupt:
         print('make run: interrupted; every node was stopped', file=sys.stderr)
@@ -305,13 +306,29 @@ def _main(args) -> int:
     config_dir = args.config_dir
     if not config_dir.is_dir():
         raise JobError(f'config folder {config_dir} does not exist')
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise JobError(f'--domain-id {args.domain_id}: ROS_DOMAIN_ID must be 0-232 '
+                       '(Fast DDS maps it to UDP ports)')
     scenario_file = scenario_path(args.scenario, config_dir)
-    scenario = load_scenario(scenario_file)
+    try:
+        scenario = load_scenario(scenario_file)
+    except yaml.YAMLError as error:
+        mark = getattr(error, 'problem_mark', None)
+        where = f' line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        raise JobError(f'{scenario_file}{where}: not valid YAML '
+                       f'({getattr(error, "problem", None) or error})') from None
+    # The controller's file is checked before anything starts (a node would silently
+    # ignore an unknown name and fly its default).
+    controller_settings_from_params_file(_config_file(config_dir, 'flight_controller.yaml'))
     for package, exe in NODES:
         resolve_executable(package, exe)
     stamp = time.strftime('%Y%m%d-%H%M%S')
     run_dir = args.out / f'{stamp}-{scenario.name}'
-    run_dir.mkdir(parents=True, exist_ok=False)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=False)
+    except OSError as error:
+        raise JobError(f'cannot create the run folder {run_dir}: {error.strerror}; '
+                       'pass --out with a writable folder') from None
     domain = args.domain_id if args.domain_id is not None else 60 + os.getpid() % 40
     print(f'run folder: {run_dir}  (ROS_DOMAIN_ID={domain})', flush=True)
     wall, reached, terminal = fly_over_ros(scenario, scenario_file, config_dir, run_dir,
@@ -373,13 +390,15 @@ def _ros_param(path, node, name, default):
 
 def controller_settings_from_params_file(path):
     """ControllerSettings from flight_controller.yaml (what the node starts with)."""
-    import yaml
     from cpg_controller.controller import ControllerSettings
-    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
-    params = dict((data.get('flight_controller') or {}).get('ros__parameters') or {})
-    for key in ('period_s', 'scenario_file', 'use_sim_time'):
-        params.pop(key, None)
-    return ControllerSettings.from_mapping(params)
+    try:
+        data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
+        params = dict((data.get('flight_controller') or {}).get('ros__parameters') or {})
+        for key in ('period_s', 'scenario_file', 'use_sim_time'):
+            params.pop(key, None)
+        return ControllerSettings.from_mapping(params)
+    except (yaml.YAMLError, ValueError, TypeError, AttributeError) as error:
+        raise JobError(f'{path}: {" ".join(str(error).split())}') from None
 
 
 def print_summary(summary: dict, run_dir: pathlib.Path) -> None:

@@ -67,6 +67,9 @@ class FlightControllerNode(Node):
         self.controller = FlightController(self._effective_settings(0.0), period_s=period)
         self._next_tick = 0.0
         self._last_mode = None
+        self._last_params = None      # the last set sent (re-sent when the loop is stuck)
+        self._last_odom_t = None
+        self._republished = 0
 
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
@@ -162,7 +165,19 @@ class FlightControllerNode(Node):
         t = _time_s(msg.header.stamp)
         period = self.controller.period_s
         if t + 1e-9 < self._next_tick:
+            # The simulator re-publishes the state it waits at (every 0.5 s in lockstep).
+            # The same stamp twice means the chain is stuck: a CPG that restarted lost
+            # the answered set, so send it again (ignored by a CPG that has it).
+            if self._last_params is not None and t == self._last_odom_t:
+                self._republished += 1
+                self.get_logger().warning(
+                    f'odometry at t = {t:.3f} s again (the loop waits): re-sending the '
+                    f'cpg_parameters of t = {_time_s(self._last_params.header.stamp):.3f} s',
+                    throttle_duration_sec=1.0)
+                self._pub_params.publish(self._last_params)
+            self._last_odom_t = t
             return
+        self._last_odom_t = t
         p, o = msg.pose.pose.position, msg.pose.pose.orientation
         v, w = msg.twist.twist.linear, msg.twist.twist.angular
         numbers = (p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z)
@@ -178,7 +193,8 @@ class FlightControllerNode(Node):
                                          (v.x, v.y, v.z), (w.x, w.y, w.z))
         self.controller.set_settings(self._effective_settings(tick))
         command = self.controller.update(state)
-        self._pub_params.publish(command_to_msg(command, msg.header.stamp, period))
+        self._last_params = command_to_msg(command, msg.header.stamp, period)
+        self._pub_params.publish(self._last_params)
         mode = self.controller.mode
         if mode != self._last_mode:
             self._last_mode = mode
@@ -190,7 +206,8 @@ class FlightControllerNode(Node):
             level=DiagnosticStatus.OK if self._rejected == 0 else DiagnosticStatus.WARN,
             name='flight_controller', hardware_id='cpg_controller',
             message=f'mode {self._last_mode}',
-            values=[KeyValue(key='rejected_inputs', value=str(self._rejected))])
+            values=[KeyValue(key='rejected_inputs', value=str(self._rejected)),
+                    KeyValue(key='republished_parameters', value=str(self._republished))])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
