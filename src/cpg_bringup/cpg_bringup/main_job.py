@@ -154,12 +154,42 @@ class ClockWatch:
                 if kv.key == 'terminal_event' and kv.value:
                     self.terminal_event = kv.value
 
+    def unknown_parameters(self, spec, timeout_s: float = 10.0) -> list:
+        """Names in `spec`'s parameter files that the running node did not declare
+        (rclpy drops those silently: a typo would fly the default)."""
+        from rclpy.parameter_client import AsyncParameterClient
+        wanted = set()
+        for path in spec.params_files:
+            data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
+            for key in (spec.name, '/' + spec.name, '/**'):
+                params = (data.get(key) or {}).get('ros__parameters') or {}
+                wanted |= set(_flatten_keys(params))
+        if not wanted:
+            return []
+        client = AsyncParameterClient(self.node, '/' + spec.label)
+        if not client.wait_for_services(timeout_sec=timeout_s):
+            return []               # a node that died is reported by the launcher
+        future = client.list_parameters()
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if not future.done():
+            return []
+        declared = set(future.result().result.names)
+        return sorted(wanted - declared)
+
     def spin(self, timeout_s: float = 0.05):
         self.executor.spin_once(timeout_sec=timeout_s)
 
     def close(self):
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
+
+
+def _flatten_keys(params: dict, prefix: str = ''):
+    for key, value in params.items():
+        if isinstance(value, dict):
+            yield from _flatten_keys(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}'
 
 
 def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s):
@@ -187,6 +217,13 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
         t_wall = time.monotonic()
         last_progress, last_t = t_wall, -1.0
         try:
+            for spec in (recorder, sim, cpg, controller):
+                unknown = watch.unknown_parameters(spec)
+                if unknown:
+                    raise JobError(
+                        f'{", ".join(spec.params_files)}: {", ".join(unknown)} is not a '
+                        f'parameter of {spec.executable} (a typo?); `cpg_param list '
+                        f'{spec.name}` on a running node lists them')
             while watch.t < scenario.duration_s and not watch.terminal_event:
                 launcher.check()
                 watch.spin(0.05)
