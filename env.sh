@@ -23,6 +23,9 @@ if [ -f "$_cpg_root/install/setup.bash" ]; then
     . "$_cpg_root/install/setup.bash"
     [ "$_cpg_nounset" = on ] && set -u
     unset _cpg_nounset
+    # The project's command-line tools (cpg_param, read_recording) on PATH, as
+    # `ros2 run cpg_bringup <tool>` would find them.
+    export PATH="$_cpg_root/install/cpg_bringup/lib/cpg_bringup:$PATH"
 else
     echo "env.sh: the workspace is not built (no install/setup.bash); run 'make build'." >&2
 fi
