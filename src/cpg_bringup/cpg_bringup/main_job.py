@@ -87,7 +87,12 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
                  stop_order=2),
         NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
                  params_files=[_config_file(cfg, 'cpg_network.yaml')],
-                 parameters={'pacing': 'lockstep', 'wait_for_parameters': True},
+                 # A long input timeout: on a loaded machine a wait for the controller
+                 # can pass 1 s, and the CPG would then run on by the wall clock and the
+                 # flight would stop being deterministic; the main job's stall timeout
+                 # reports a dead loop instead.
+                 parameters={'pacing': 'lockstep', 'wait_for_parameters': True,
+                             'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S},
                  stop_order=1),
         NodeSpec('cpg_controller', 'flight_controller_node', name='flight_controller',
                  params_files=[_config_file(cfg, 'flight_controller.yaml')],
@@ -100,6 +105,7 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
 # and the recorder on odom, the recorder on the rest), so the recording holds t = 0.
 SIM_SUBSCRIBERS = ['odom=2', 'imu=1', 'aero_wrench=1', 'wingtips=1', 'wingtips_world=1',
                    '/clock=1']
+LOCKSTEP_INPUT_TIMEOUT_S = 20.0
 # Topics of the CPG and the controller the graph must show before the simulator starts.
 STACK_TOPICS = ('/joint_commands', '/cpg_state', '/cpg_parameters', '/flight_mode')
 
