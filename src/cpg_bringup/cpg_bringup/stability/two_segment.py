@@ -1,0 +1,313 @@
+"""Two-segment (jointed) wing, Section V: a search for a stable periodic flapping flight.
+
+The vehicle is config/vehicle.yaml with `wing.two_segment: true` (fold joint at
+r_1 = wing.fold_joint_radius_m, Eq. 21-22); the CPG graph is `two_segment_wing`
+(a fold oscillator per wing, coupled both ways to its wing's flap with its own
+phase offset Delta_fold = Delta_41 = Delta_85).
+
+Fold motion (Iriarte-Diaz & Swartz 2008, as Section V approximates it): the wing
+is extended on the downstroke and flexes on the upstroke. The fold angle is
+f = bias + rho_f cos(phase) with bias = -rho_f, so f runs from 0 (straight) to
+-2 rho_f (outer segment rotated tip-down about the chord axis, trailing the rising
+arm); Delta_fold = -90 deg puts the deepest fold at mid-upstroke (checked by
+`fold_timing`: the share of the fold's |f| spent while the flap rises).
+
+Glue (no change to the controller, network or simulator packages):
+`JointedLoop` is a ClosedLoop that sends all 8 joints (ClosedLoop maps only the
+6 of configuration A to the simulator); the controller's CpgCommand carries the
+6 joints' amplitudes, biases and offsets, and `CpgParameters.updated` keeps the
+fold joints' values from the base network parameters, which this module sets.
+
+Search (run_sweep, cached): fold amplitude rho_f x fold offset Delta_fold x
+Delta_0 x frequency (whole 10 ms ticks per beat). Each point: settle the
+LoopMap, Newton shooting, monodromy; the spectral radius without the trivial
+multiplier. The best point's lateral gains are then re-designed (Nelder-Mead on
+the radius, as gains.floquet_design.design), and the result is flown 30 s
+in-process (ground, roll bound) and its wingtip path drawn (Fig. 10).
+
+Run:  python -m cpg_bringup.stability.two_segment --out DIR [--workers 2] [--maxfev 40]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from cpg_flight_sim.params import (JOINT_NAMES_TWO_SEGMENT, default_vehicle_config_path,
+                                   vehicle_config_from_dict)
+from cpg_network.graph import two_segment_wing
+from cpg_network.network import CpgNetwork, CpgParameters
+
+from ..analysis.sweep import run_sweep
+from ..closed_loop import ClosedLoop, LoopOptions
+from .loop_map import LoopMap
+
+VERSION = 'two-seg-1'
+FOLDS = ('right_wing_fold', 'left_wing_fold')
+LATERAL = ('k_r', 'k_phi', 'k_p', 'k_asym_phi', 'k_asym_p')
+
+
+def jointed_vehicle(path: str | None = None, fold_radius_m: float | None = None):
+    p = Path(path) if path else default_vehicle_config_path()
+    data = yaml.safe_load(p.read_text()) or {}
+    data = data.get('vehicle_config', data)
+    data = dict(data)
+    data['wing'] = dict(data.get('wing') or {}, two_segment=True)
+    if fold_radius_m is not None:
+        data['wing']['fold_joint_radius_m'] = float(fold_radius_m)
+    return vehicle_config_from_dict(data)
+
+
+def jointed_network(fold_amp_deg: float, fold_offset_deg: float,
+                    frequency_hz: float = 1 / 0.11) -> CpgNetwork:
+    g = two_segment_wing(math.radians(fold_offset_deg))
+    rho = math.radians(fold_amp_deg)
+    p = CpgParameters.defaults(g).updated(
+        frequency_hz=frequency_hz,
+        amplitudes_rad={j: rho for j in FOLDS}, biases_rad={j: -rho for j in FOLDS},
+        phase_offsets_rad={('right_wing_fold', 'right_flap'): math.radians(fold_offset_deg),
+                           ('left_wing_fold', 'left_flap'): math.radians(fold_offset_deg)})
+    return CpgNetwork(g, p)
+
+
+class JointedLoop(ClosedLoop):
+    """ClosedLoop whose command tables carry the two fold joints as well (8 joints)."""
+
+    def __init__(self, *args, **kw):
+        kw.setdefault('options', LoopOptions(record_joints=False))
+        super().__init__(*args, **kw)
+        names = self.cpg.joint_names
+        self._to_sim = np.array([names.index(j) for j in JOINT_NAMES_TWO_SEGMENT])
+
+    def step_tick(self):
+        """ClosedLoop.step_tick with 8-joint command tables (same schedule and stamps)."""
+        from ..closed_loop import command_to_cpg_parameters
+        o = self.options
+        self.controller.set_settings(self._settings_at(self.t))
+        command = self.controller.update(self.vehicle_state())
+        self.last_command = command
+        self.cpg.set_parameters(command_to_cpg_parameters(command, self._cpg_base))
+        n = self._cpg_per_tick
+        m = len(self._to_sim)
+        cmd_t, pos, vel = np.empty(n), np.empty((n, m)), np.empty((n, m))
+        k0 = self.tick * n * self._sim_per_cpg
+        for i in range(n):
+            p, v = self.cpg.outputs()
+            cmd_t[i] = (k0 + i * self._sim_per_cpg) * self.sim.h
+            pos[i] = p[self._to_sim]
+            vel[i] = v[self._to_sim]
+            self.cpg.step(o.cpg_step_s)
+        _, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg)
+        self.tick += 1
+        if event is not None:
+            self.event = event
+        return cmd_t, pos, vel
+
+
+def jointed_map(settings, fold_amp_deg, fold_offset_deg, vehicle=None) -> LoopMap:
+    """A LoopMap of the jointed-wing loop (state: 8 body + 16 CPG)."""
+    vehicle = vehicle or jointed_vehicle()
+    P = LoopMap(settings, vehicle=vehicle)
+    net = jointed_network(fold_amp_deg, fold_offset_deg, settings.frequency_hz)
+    P.loop = JointedLoop(settings=P.loop.base_settings, vehicle=vehicle, network=net)
+    P.graph = net.graph
+    P.n_cpg = 2 * len(P.graph.joints)
+    P.size = 8 + P.n_cpg
+    return P
+
+
+def fold_timing(fold_amp_deg=30.0, fold_offset_deg=-90.0, frequency_hz=1 / 0.11):
+    """Share of the fold's |f| integral spent while the right flap rises (upstroke), and
+    the flap phase of the deepest fold [deg after the flap's top]. CPG alone, 3 s."""
+    net = jointed_network(fold_amp_deg, fold_offset_deg, frequency_hz)
+    names = net.joint_names
+    i_flap, i_fold = names.index('right_flap'), names.index('right_wing_fold')
+    pos, vel = [], []
+    for _ in range(3000):
+        p, v = net.outputs()
+        pos.append(p.copy())
+        vel.append(v.copy())
+        net.step(1e-3)
+    pos, vel = np.array(pos)[-1000:], np.array(vel)[-1000:]
+    up = vel[:, i_flap] > 0
+    f = np.abs(pos[:, i_fold])
+    return float(f[up].sum() / max(f.sum(), 1e-12))
+
+
+def base_settings(params_file=None, **changes):
+    from .roa import straight_settings
+    s = straight_settings(params_file)
+    return s.replace(**changes) if changes else s
+
+
+def symmetrize(P: LoopMap, z: np.ndarray) -> np.ndarray:
+    """z with the lateral states zeroed and each left CPG oscillator set to its right twin
+    (straight flight is a symmetric orbit; settling symmetric keeps a lateral divergence
+    from hiding it; the multipliers are then taken without this constraint)."""
+    z = np.array(z, float)
+    z[[1, 3, 5, 7]] = 0.0
+    names = list(P.graph.joints)
+    for j, name in enumerate(names):
+        if name.startswith('left_'):
+            i = names.index('right_' + name[5:])
+            z[8 + 2 * j:10 + 2 * j] = z[8 + 2 * i:10 + 2 * i]
+    return z
+
+
+def analyse(P: LoopMap, settle: int = 150):
+    """Settle (symmetric), Newton, radius. Returns dict (radius 10 if the orbit is lost)."""
+    from ..gains.floquet_design import radius
+    z = P.initial_guess()
+    for k in range(settle):
+        z = symmetrize(P, P(z))
+        if not np.all(np.isfinite(z)):
+            return {'radius': 10.0, 'lost': f'settle beat {k}', 'z': []}
+        if abs(z[3]) > 1.4 or abs(z[4]) > 1.4:
+            return {'radius': 10.0, 'lost': f'tumbled at beat {k}', 'z': z[:8].tolist()}
+    # No Newton: the section phase drifts slowly (the CPG's discrete period is not
+    # exactly 1/f), so there is no exact fixed point; the settled state is used, as
+    # gains.floquet_design.design does (newton=False).
+    zo = z
+    try:
+        r, mu = radius(P, zo)
+    except FloatingPointError as exc:
+        return {'radius': 10.0, 'lost': f'monodromy: {exc}', 'z': zo[:8].tolist()}
+    step = float(np.max(np.abs(P(z)[:8] - z[:8])))
+    if step > 0.05:      # not a periodic orbit: the radius of a non-fixed point means nothing
+        return {'radius': 10.0, 'lost': f'not settled (beat-to-beat change '
+                f'{step:.3f}), radius there {float(r):.3f}', 'z': zo[:8].tolist(),
+                'settle_step': step, 'radius_unsettled': float(r)}
+    return {'radius': float(r), 'lost': '', 'z': zo[:8].tolist(),
+            'multipliers_abs': np.abs(mu[:6]).tolist(),
+            'settle_step': step}
+
+
+def evaluate(point: dict) -> dict:
+    s = base_settings(point.get('params_file'), frequency_hz=point['frequency_hz'],
+                      delta0=math.radians(point['delta0_deg']))
+    P = jointed_map(s, point['fold_amp_deg'], point['fold_offset_deg'])
+    return analyse(P)
+
+
+def design_lateral(settings, fold_amp_deg, fold_offset_deg, maxfev=40, log=print):
+    """Nelder-Mead over the lateral gains minimising the jointed orbit's radius."""
+    from scipy.optimize import minimize
+    from ..gains.floquet_design import orbit, radius
+    P = jointed_map(settings, fold_amp_deg, fold_offset_deg)
+    memo = {'z': P.settle(beats=150)}
+    x0 = [getattr(settings, k) for k in LATERAL]
+
+    def cost(g):
+        P.settings = settings.replace(**dict(zip(LATERAL, map(float, g))))
+        z = orbit(P, memo['z'], settle=40, newton=False)
+        if z is None or abs(z[3]) > 1.4 or z[0] < 0.5:
+            return 10.0
+        r, _ = radius(P, z)
+        if r < 1.0:
+            memo['z'] = z
+        return r
+
+    r0 = cost(np.asarray(x0, float))
+    log(f'lateral design start {dict(zip(LATERAL, np.round(x0, 4)))}: radius {r0:.4f}')
+    res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
+                   options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
+    best = settings.replace(**dict(zip(LATERAL, map(float, res.x))))
+    log(f'lateral design best {dict(zip(LATERAL, np.round(res.x, 4)))}: radius {res.fun:.4f}')
+    return best, float(res.fun), r0
+
+
+def fly(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0):
+    """The 30-s in-process flight of the jointed wing (default initial state of vehicle.yaml,
+    flapping from t = 0). Returns (FlightLog, summary dict)."""
+    vehicle = jointed_vehicle()
+    net = jointed_network(fold_amp_deg, fold_offset_deg, settings.frequency_hz)
+    loop = JointedLoop(settings=settings.replace(mode='flapping'), vehicle=vehicle, network=net)
+    log = loop.run(duration_s)
+    roll = np.degrees(log.euler[:, 0])
+    alt = -log.position_ned[:, 2]
+    tail = log.t > log.t[-1] - 5.0
+    summary = {'duration_s': float(log.t[-1]), 'termination': log.termination,
+               'max_abs_roll_deg': float(np.max(np.abs(roll))),
+               'altitude_change_m': float(alt[-1] - alt[0]),
+               'min_altitude_m': float(alt.min()),
+               'last5s_mean_u_m_s': float(log.velocity_body[tail, 0].mean()),
+               'last5s_mean_pitch_deg': float(np.degrees(log.euler[tail, 1]).mean()),
+               'last5s_climb_m_s': float(np.polyfit(log.t[tail], alt[tail], 1)[0])}
+    return log, summary
+
+
+def grid(params_file=None, fold_amps=(10.0, 20.0, 30.0), fold_offsets=(-135.0, -90.0, -45.0),
+         delta0s=(-225.0, -210.0, -195.0, -180.0, -165.0), freqs=(1 / 0.11, 1 / 0.10)):
+    return [{'fold_amp_deg': a, 'fold_offset_deg': o, 'delta0_deg': d, 'frequency_hz': f,
+             'params_file': params_file}
+            for a in fold_amps for o in fold_offsets for d in delta0s for f in freqs]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--out', required=True)
+    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--maxfev', type=int, default=40, help='lateral redesign evaluations')
+    ap.add_argument('--duration', type=float, default=30.0)
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = {'fold_upstroke_share': {str(o): fold_timing(30.0, o)
+                                      for o in (-135.0, -90.0, -45.0, 90.0)}}
+    print('share of |fold| on the upstroke by Delta_fold:', report['fold_upstroke_share'],
+          flush=True)
+    # Reference: the rigid wing's radius with the same machinery.
+    from ..gains.floquet_design import radius
+    P0 = LoopMap(base_settings())
+    z0 = P0.settle(beats=150)
+    report['rigid_radius'] = radius(P0, z0)[0]
+    print(f'rigid wing straight orbit radius {report["rigid_radius"]:.4f}', flush=True)
+    points = grid()
+    res = run_sweep(evaluate, points, out / 'cache', workers=a.workers, desc='two-segment',
+                    version=VERSION)
+    rows = [{**{k: v for k, v in p.items() if k != 'params_file'}, **r}
+            for p, r in zip(points, res)]
+    rows.sort(key=lambda r: r.get('radius', 10.0))
+    report['grid'] = rows
+    for r in rows:
+        print(f"rho_f {r['fold_amp_deg']:4.0f} Dfold {r['fold_offset_deg']:6.0f} D0 "
+              f"{r['delta0_deg']:6.0f} f {r['frequency_hz']:.3f}: radius "
+              f"{r.get('radius', float('nan')):.4f} {r.get('lost', r.get('error', ''))}")
+    best = rows[0]
+    s = base_settings(frequency_hz=best['frequency_hz'], delta0=math.radians(best['delta0_deg']))
+    report['best_grid'] = best
+    if best.get('radius', 10.0) < 5.0:
+        s2, r2, r0 = design_lateral(s, best['fold_amp_deg'], best['fold_offset_deg'],
+                                    maxfev=a.maxfev)
+        report['lateral_design'] = {'radius_before': r0, 'radius_after': r2,
+                                    'gains': {k: getattr(s2, k) for k in LATERAL}}
+        if r2 < best['radius']:
+            s = s2
+    P = jointed_map(s, best['fold_amp_deg'], best['fold_offset_deg'])
+    final = analyse(P)
+    report['final'] = final
+    print(f"final: radius {final['radius']:.4f} |mu| "
+          f"{np.round(final.get('multipliers_abs', []), 4)}", flush=True)
+    log, summary = fly(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration)
+    report['flight'] = summary
+    print('30-s flight:', summary, flush=True)
+    log.save_npz(str(out / 'two_segment_flight.npz'))
+    from ..analysis.figures import wingtip
+    root = jointed_vehicle().vehicle.wing.root_offset_m
+    wingtip(log, out / 'two_segment_wingtip.png', shoulder_body=np.array(root),
+            title=f"Wingtip motion, two-segment wing (rho_f {best['fold_amp_deg']:.0f} deg, "
+                  f"Delta_fold {best['fold_offset_deg']:.0f} deg; radius {final['radius']:.3f})")
+    tip = log.tip_body[log.t > log.t[-1] - 3 * 0.11, 0, :]
+    report['tip_span_range_m'] = [float(np.abs(tip[:, 1]).min()), float(np.abs(tip[:, 1]).max())]
+    (out / 'two_segment.json').write_text(json.dumps(report, indent=1, default=float))
+    print('wrote', out / 'two_segment.json', flush=True)
+
+
+if __name__ == '__main__':
+    os.environ.setdefault('OMP_NUM_THREADS', '1')
+    main()
