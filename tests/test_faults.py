@@ -123,7 +123,7 @@ def test_realtime_cpg_killed_watchdog_safe_state_then_restart(tmp_path):
 
 
 # --------------------------------------------------------------------------- lockstep CPG
-def lockstep_stack(launcher, sim=None, cpg=None, odom_readers=1):
+def lockstep_stack(launcher, sim=None, cpg=None, odom_readers=1, command_writers=1):
     """The main job's order: the CPG and the controller first (they wait for their inputs),
     then, once their publishers show in the graph, the simulator behind its start gate."""
     launcher.start(fh.cpg_spec('lockstep', **(cpg or {})))
@@ -131,7 +131,9 @@ def lockstep_stack(launcher, sim=None, cpg=None, odom_readers=1):
     with launcher.graph() as g:
         launcher.wait_until(lambda: g.publishers('/joint_commands') and
                             g.publishers('/cpg_parameters'), 30.0, 'CPG and controller')
-    launcher.start(fh.sim_spec('lockstep', required_subscribers=[f'odom={odom_readers}'],
+    # joint_commands=N: the CPG's writer (and a test's own) matched before the first step.
+    launcher.start(fh.sim_spec('lockstep', required_subscribers=[
+        f'odom={odom_readers}', f'joint_commands={command_writers}'],
                                **(sim or {})))
 
 
@@ -293,7 +295,8 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
             odom = probe.listen('/odom', Odometry)
             cmds = probe.listen('/joint_commands', JointState)
             pub = probe.publisher(JointState, '/joint_commands')
-            lockstep_stack(launcher, sim=timeouts, cpg=timeouts, odom_readers=2)
+            lockstep_stack(launcher, sim=timeouts, cpg=timeouts, odom_readers=2,
+                           command_writers=2)
             probe.wait(lambda: clock_s(clock) > FLOOD_FROM_S, 40, 'the flight to start',
                        launcher.check)
             figures = {}

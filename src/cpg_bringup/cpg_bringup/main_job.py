@@ -102,9 +102,10 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
 
 
 # The simulator starts the flight only once these readers have matched (the controller
-# and the recorder on odom, the recorder on the rest), so the recording holds t = 0.
+# and the recorder on odom, the recorder on the rest) and its command input has matched
+# the CPG, so the recording holds t = 0 and the CPG's first commands are not lost.
 SIM_SUBSCRIBERS = ['odom=2', 'imu=1', 'aero_wrench=1', 'wingtips=1', 'wingtips_world=1',
-                   '/clock=1']
+                   '/clock=1', 'joint_commands=1']
 LOCKSTEP_INPUT_TIMEOUT_S = 20.0
 # Topics of the CPG and the controller the graph must show before the simulator starts.
 STACK_TOPICS = ('/joint_commands', '/cpg_state', '/cpg_parameters', '/flight_mode')

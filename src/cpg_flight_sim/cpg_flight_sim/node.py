@@ -171,11 +171,11 @@ class FlightSimNode(Node):
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', clock_qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.published_counts = count_publications(self)
+        self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
+                                             reliable_cmd)
         self._start_gate = self._parse_required_subscribers(
             self.get_parameter('required_subscribers').value)
         self._gate_since = time.monotonic()
-        self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                             reliable_cmd)
         self._srv = self.create_service(Trigger, '~/reset', self._on_reset)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = None
@@ -212,8 +212,9 @@ class FlightSimNode(Node):
                                       'x real_time_factor)', read_only=True))
         d('required_subscribers', [''], _desc(
             "lockstep: publish nothing and do not start until each listed output has that "
-            "many matched subscribers, as 'topic=N' (e.g. 'odom=2'); [''] = start at once. "
-            'A recorder then holds the flight from t = 0', read_only=True))
+            "many matched subscribers, as 'topic=N' (e.g. 'odom=2'), and joint_commands=N "
+            "that many matched publishers; [''] = start at once. A recorder then holds the "
+            'flight from t = 0 and no first command is lost', read_only=True))
         d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
                                                0.01, 100.0))
         for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
@@ -490,7 +491,10 @@ class FlightSimNode(Node):
 
     def _parse_required_subscribers(self, entries):
         """[(publisher, n)] from 'topic=N' entries; a clear error names a bad entry."""
-        by_topic = {p.topic_name: p for p in self.publishers}
+        # Outputs count their matched readers; the command input (joint_commands=N)
+        # counts its matched writers, so the CPG's first commands are not lost either.
+        by_topic = {p.topic_name: (p, p.get_subscription_count) for p in self.publishers}
+        by_topic[self._sub.topic_name] = (self._sub, self._sub.get_publisher_count)
         gate = []
         for entry in entries:
             if not entry:
@@ -501,15 +505,15 @@ class FlightSimNode(Node):
                 raise ValueError(
                     f"required_subscribers: {entry!r} is not 'topic=N' with one of "
                     f"{', '.join(sorted(by_topic))} and a whole number N")
-            gate.append((by_topic[name], int(n)))
+            gate.append((name, by_topic[name][1], int(n)))
         return gate
 
     def _gate_closed(self) -> bool:
         """True while a required subscriber has not matched yet (lockstep start gate)."""
         if not self._start_gate:
             return False
-        missing = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._start_gate
-                   if p.get_subscription_count() < n]
+        missing = [(topic, have, n) for topic, have, n in
+                   ((topic, count(), n) for topic, count, n in self._start_gate) if have < n]
         if not missing:
             self.get_logger().info('lockstep start: every required subscriber has matched')
             self._start_gate = []
