@@ -23,7 +23,10 @@ Delta_0 x frequency (whole 10 ms ticks per beat). Each point: settle the
 LoopMap, Newton shooting, monodromy; the spectral radius without the trivial
 multiplier. The best point's lateral gains are then re-designed (Nelder-Mead on
 the radius, as gains.floquet_design.design), and the result is flown 30 s
-in-process (ground, roll bound) and its wingtip path drawn (Fig. 10).
+in-process from its orbit with a roll kick of 2, 5 and 10 deg (ground at 50 m
+below, roll bound) and from vehicle.yaml's launch state; the wingtip path of the
+5-deg flight is drawn (Fig. 10). The stable point kept is the one with the
+deepest fold (largest rho_f) among those with radius < 1.
 
 Run:  python -m cpg_bringup.stability.two_segment --out DIR [--workers 2] [--maxfev 40]
 """
@@ -221,24 +224,49 @@ def design_lateral(settings, fold_amp_deg, fold_offset_deg, maxfev=40, log=print
     return best, float(res.fun), r0
 
 
-def fly(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0):
-    """The 30-s in-process flight of the jointed wing (default initial state of vehicle.yaml,
-    flapping from t = 0). Returns (FlightLog, summary dict)."""
+def fly(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0, roll0_deg=10.0):
+    """The 30-s in-process flight of the jointed wing: vehicle.yaml's initial state with
+    `roll0_deg` of roll (a lateral kick: straight flight alone stays exactly symmetric),
+    flapping from t = 0. Returns (FlightLog, summary dict)."""
+    import dataclasses
     vehicle = jointed_vehicle()
+    ini = vehicle.initial_state
+    e = tuple(ini.euler_rad)
+    vehicle = vehicle.replace(initial_state=dataclasses.replace(
+        ini, euler_rad=(math.radians(roll0_deg), e[1], e[2])))
     net = jointed_network(fold_amp_deg, fold_offset_deg, settings.frequency_hz)
     loop = JointedLoop(settings=settings.replace(mode='flapping'), vehicle=vehicle, network=net)
     log = loop.run(duration_s)
+    return log, summarize(log, roll0_deg)
+
+
+def fly_from_orbit(P: LoopMap, z: np.ndarray, duration_s=30.0, roll_kick_deg=5.0,
+                   altitude_m=50.0):
+    """Fly the loop of P for duration_s from the orbit's section state z with roll_kick_deg
+    of roll added, starting at altitude_m (the ground is the floor at 0 m).
+    Returns (FlightLog, summary dict)."""
+    z = np.array(z, float)
+    z[3] += math.radians(roll_kick_deg)
+    P._load(z)
+    x = P.loop.sim.state.copy()
+    x[2] = -altitude_m
+    P.loop.sim.reset(state=x)
+    log = P.loop.run(duration_s)
+    return log, summarize(log, roll_kick_deg)
+
+
+def summarize(log, roll0_deg):
     roll = np.degrees(log.euler[:, 0])
     alt = -log.position_ned[:, 2]
     tail = log.t > log.t[-1] - 5.0
-    summary = {'duration_s': float(log.t[-1]), 'termination': log.termination,
-               'max_abs_roll_deg': float(np.max(np.abs(roll))),
-               'altitude_change_m': float(alt[-1] - alt[0]),
-               'min_altitude_m': float(alt.min()),
-               'last5s_mean_u_m_s': float(log.velocity_body[tail, 0].mean()),
-               'last5s_mean_pitch_deg': float(np.degrees(log.euler[tail, 1]).mean()),
-               'last5s_climb_m_s': float(np.polyfit(log.t[tail], alt[tail], 1)[0])}
-    return log, summary
+    return {'duration_s': float(log.t[-1]), 'termination': log.termination,
+            'initial_roll_deg': float(roll0_deg),
+            'max_abs_roll_deg': float(np.max(np.abs(roll))),
+            'last5s_max_abs_roll_deg': float(np.max(np.abs(roll[tail]))),
+            'altitude_change_m': float(alt[-1] - alt[0]), 'min_altitude_m': float(alt.min()),
+            'last5s_mean_u_m_s': float(log.velocity_body[tail, 0].mean()),
+            'last5s_mean_pitch_deg': float(np.degrees(log.euler[tail, 1]).mean()),
+            'last5s_climb_m_s': float(np.polyfit(log.t[tail], alt[tail], 1)[0])}
 
 
 def grid(params_file=None, fold_amps=(10.0, 20.0, 30.0), fold_offsets=(-135.0, -90.0, -45.0),
@@ -278,7 +306,27 @@ def main(argv=None):
         print(f"rho_f {r['fold_amp_deg']:4.0f} Dfold {r['fold_offset_deg']:6.0f} D0 "
               f"{r['delta0_deg']:6.0f} f {r['frequency_hz']:.3f}: radius "
               f"{r.get('radius', float('nan')):.4f} {r.get('lost', r.get('error', ''))}")
-    best = rows[0]
+    # Refinement around the best settled point of the coarse grid.
+    b = rows[0]
+    fine = grid(fold_amps=sorted({max(5.0, b['fold_amp_deg'] + d) for d in (0.0, 5.0, 10.0)}),
+                fold_offsets=tuple(b['fold_offset_deg'] + d for d in (-15.0, 0.0, 15.0)),
+                delta0s=tuple(b['delta0_deg'] + d for d in (-5.0, 0.0, 5.0, 10.0)),
+                freqs=(b['frequency_hz'],))
+    res = run_sweep(evaluate, fine, out / 'cache', workers=a.workers, desc='refine',
+                    version=VERSION)
+    fine_rows = [{**{k: v for k, v in p.items() if k != 'params_file'}, **r}
+                 for p, r in zip(fine, res)]
+    fine_rows.sort(key=lambda r: r.get('radius', 10.0))
+    report['refine'] = fine_rows
+    for r in fine_rows:
+        print(f"refine rho_f {r['fold_amp_deg']:4.0f} Dfold {r['fold_offset_deg']:6.0f} D0 "
+              f"{r['delta0_deg']:6.0f}: radius {r.get('radius', float('nan')):.4f} "
+              f"{r.get('lost', r.get('error', ''))}")
+    allrows = sorted(rows + fine_rows, key=lambda r: r.get('radius', 10.0))
+    # the stable point with the deepest fold (a jointed wing worth the name), else the best
+    stable = [r for r in allrows if r.get('radius', 10.0) < 1.0]
+    best = max(stable, key=lambda r: r['fold_amp_deg']) if stable else allrows[0]
+    report['n_stable'] = len(stable)
     s = base_settings(frequency_hz=best['frequency_hz'], delta0=math.radians(best['delta0_deg']))
     report['best_grid'] = best
     if best.get('radius', 10.0) < 5.0:
@@ -293,15 +341,27 @@ def main(argv=None):
     report['final'] = final
     print(f"final: radius {final['radius']:.4f} |mu| "
           f"{np.round(final.get('multipliers_abs', []), 4)}", flush=True)
-    log, summary = fly(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration)
-    report['flight'] = summary
-    print('30-s flight:', summary, flush=True)
+    # Verification: 30-s flights from the orbit (settled symmetric) with a roll kick.
+    z = P.initial_guess()
+    for _ in range(150):
+        z = symmetrize(P, P(z))
+    report['flights_from_orbit'] = {}
+    for kick in (2.0, 5.0, 10.0):
+        lg, summary = fly_from_orbit(P, z, a.duration, kick)
+        report['flights_from_orbit'][str(kick)] = summary
+        print(f'{a.duration:.0f}-s flight from the orbit, roll kick {kick} deg:', summary,
+              flush=True)
+        if kick == 5.0:
+            log = lg
+    _, summary = fly(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration, 0.0)
+    report['flight_from_launch'] = summary
+    print('flight from the vehicle.yaml launch state:', summary, flush=True)
     log.save_npz(str(out / 'two_segment_flight.npz'))
     from ..analysis.figures import wingtip
     root = jointed_vehicle().vehicle.wing.root_offset_m
     wingtip(log, out / 'two_segment_wingtip.png', shoulder_body=np.array(root),
-            title=f"Wingtip motion, two-segment wing (rho_f {best['fold_amp_deg']:.0f} deg, "
-                  f"Delta_fold {best['fold_offset_deg']:.0f} deg; radius {final['radius']:.3f})")
+            title=f"Two-segment wing, fold {2 * best['fold_amp_deg']:.0f} deg deep on the "
+                  f"upstroke, radius {final['radius']:.3f}")
     tip = log.tip_body[log.t > log.t[-1] - 3 * 0.11, 0, :]
     report['tip_span_range_m'] = [float(np.abs(tip[:, 1]).min()), float(np.abs(tip[:, 1]).max())]
     (out / 'two_segment.json').write_text(json.dumps(report, indent=1, default=float))
