@@ -25,6 +25,7 @@ setup(
             'recorder_node = cpg_bringup.recorder_node:main',
             'read_recording = cpg_bringup.recording.reader:main',
             'rclpy_pingpong = cpg_bringup.pingpong:main',
+            'cpg_trim = cpg_bringup.trim:main',
             'cpg_param = cpg_bringup.param_cli:main',
         ],
     },
