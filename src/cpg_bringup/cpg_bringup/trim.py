@@ -13,13 +13,16 @@ Choices (docs/trim.md):
   pitch-rate term k_q of config/flight_controller.yaml (lateral gains too). The
   body pitch then settles by itself on the orbit; it is an output of the trim,
   not an unknown. Pitch drift over a beat is zero by construction of the orbit.
-* Unknowns: (f, Delta_0) and the orbit z* (body velocity, attitude, rates and the
-  CPG state at the start of a beat). Inner problem: for (f, Delta_0), z* is the
-  fixed point of the one-wingbeat Poincare map (settling, then Newton shooting).
-  Outer problem: Newton with a finite-difference Jacobian on the two residuals
-      r1 = mean climb rate over the beat           [m/s]   (-> 0)
-      r2 = mean horizontal speed over the beat - V  [m/s]  (-> 0)
-  both measured from the position change over the beat on the orbit.
+* Unknowns: (f, Delta_0), the orbit z* (body velocity, attitude, rates and the
+  CPG state at the start of a beat) and its period T' (the loop is autonomous; the
+  CPG's common period differs slightly from 1/f). Equations, solved together by
+  Newton with a finite-difference Jacobian (`solve_trim_joint`):
+      P_T'(z) - z = 0                               (periodic orbit)
+      r1 = mean climb rate over the beat            [m/s]   (-> 0)
+      r2 = mean horizontal speed over the beat - V  [m/s]   (-> 0)
+  both means from the position change over the beat on the orbit. The start is an
+  orbit found by settling and shooting at a guess (START_GUESS), then continuation
+  in speed (`trim_table`).
 * A continuous frequency needs a whole number of control ticks per beat: N =
   round(T / 10 ms) ticks, the control period stretched to T / N (within 5 % of
   the 10 ms of the main loop), ten CPG steps per tick and the simulator's RK4 step
