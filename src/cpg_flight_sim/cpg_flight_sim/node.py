@@ -180,7 +180,10 @@ class FlightSimNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = None
         self._make_diag_timer()
-        self._tick_timer = self.create_timer(0.002, self._on_tick, clock=self._wall)
+        # Realtime steps on this wall tick: 1 ms keeps the step lateness p99 under 2 ms
+        # (2 ms measured 2.9 ms, docs/faults.md); lockstep only reports waits on it.
+        tick_s = 0.001 if self.pacing == 'realtime' else 0.002
+        self._tick_timer = self.create_timer(tick_s, self._on_tick, clock=self._wall)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._on_post_set)
         self.get_logger().info(
