@@ -93,3 +93,30 @@ def test_recording_starts_at_t0_and_commands_follow_the_cpg(run_dir):
     steps = np.round(np.diff(np.unique(js.t)) / 1e-3)
     assert np.all(steps == 1)                        # one command per 1 ms CPG step
     assert js.t[0] == 0.0 and js.t[-1] >= 1.49
+
+
+def test_ctrl_c_stops_every_node_and_leaves_a_valid_run_folder(tmp_path):
+    import signal
+    import time
+    config = tmp_path / 'config'
+    shutil.copytree(ROOT / 'config', config)
+    (config / 'scenarios' / 'long.yaml').write_text(
+        SCENARIO.replace('short_check', 'long').replace('duration_s: 1.5', 'duration_s: 60'))
+    out = tmp_path / 'runs'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'cpg_bringup.main_job', '--scenario', 'long', '--no-compare',
+         '--config-dir', str(config), '--out', str(out), '--domain-id', '142'],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env=dict(os.environ, CPG_FLIGHT_ROOT=str(ROOT)))
+    time.sleep(8.0)                       # start-up and a few seconds of flight
+    proc.send_signal(signal.SIGINT)
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, text[-2000:]
+    assert 'interrupted (Ctrl-C)' in text and 'Traceback' not in text
+    run = next(out.iterdir())
+    counts = json.loads((run / 'recording' / 'counts.json').read_text())
+    assert counts['complete'] is True and counts['topics']['/odom']['count'] > 10
+    summary = json.loads((run / 'summary.json').read_text())
+    assert summary['termination'].startswith('interrupted') and 0 < summary['simulated_s'] < 60
+    ps = subprocess.run(['pgrep', '-f', str(run)], capture_output=True, text=True)
+    assert ps.stdout.strip() == ''        # no node of this run is left

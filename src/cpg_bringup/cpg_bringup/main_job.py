@@ -107,6 +107,7 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
 SIM_SUBSCRIBERS = ['odom=2', 'imu=1', 'aero_wrench=1', 'wingtips=1', 'wingtips_world=1',
                    '/clock=1', 'joint_commands=1']
 LOCKSTEP_INPUT_TIMEOUT_S = 20.0
+INTERRUPTED = 'interrupted (Ctrl-C)'
 # Topics of the CPG and the controller the graph must show before the simulator starts.
 STACK_TOPICS = ('/joint_commands', '/cpg_state', '/cpg_parameters', '/flight_mode')
 
@@ -139,7 +140,11 @@ class ClockWatch:
         self._rclpy = rclpy
         self.terminal_event = ''
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        from rclpy.signals import SignalHandlerOptions
+        # No rclpy signal handler: Ctrl-C must reach the main job as KeyboardInterrupt
+        # (rclpy's would only shut this context down and the flight would go on).
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']),
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('main_job_clock_watch', context=self.context,
                                       start_parameter_services=False, enable_rosout=False)
         self.t = 0.0
@@ -231,17 +236,22 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
                         f'{", ".join(spec.params_files)}: {", ".join(unknown)} is not a '
                         f'parameter of {spec.executable} (a typo?); `cpg_param list '
                         f'{spec.name}` on a running node lists them')
-            while watch.t < scenario.duration_s and not watch.terminal_event:
-                launcher.check()
-                watch.spin(0.05)
-                bar.set(min(watch.t, scenario.duration_s))
-                now = time.monotonic()
-                if watch.t > last_t:
-                    last_t, last_progress = watch.t, now
-                elif now - last_progress > timeout_s:
-                    raise JobError(
-                        f'simulated time stuck at t = {watch.t:.3f} s for {timeout_s:.0f} s; '
-                        f'see the node logs in {run_dir / "logs"}')
+            try:
+                while watch.t < scenario.duration_s and not watch.terminal_event:
+                    launcher.check()
+                    watch.spin(0.05)
+                    bar.set(min(watch.t, scenario.duration_s))
+                    now = time.monotonic()
+                    if watch.t > last_t:
+                        last_t, last_progress = watch.t, now
+                    elif now - last_progress > timeout_s:
+                        raise JobError(
+                            f'simulated time stuck at t = {watch.t:.3f} s for '
+                            f'{timeout_s:.0f} s; see the node logs in {run_dir / "logs"}')
+            except KeyboardInterrupt:
+                # Ctrl-C (or SIGTERM): stop the nodes, the recorder last, and keep what
+                # was flown: the run folder stays valid.
+                watch.terminal_event = f'{INTERRUPTED} at t = {watch.t:.2f} s'
         finally:
             bar.close()
             watch.close()
@@ -389,7 +399,9 @@ def _main(args) -> int:
     if counts_file.exists():
         summary['recorded_counts'] = json.loads(counts_file.read_text())
         summary['topic_counts'] = topic_counts(run_dir, summary['recorded_counts'])
-    if not args.no_compare:
+    interrupted = terminal.startswith(INTERRUPTED)
+    summary['termination'] = terminal
+    if not args.no_compare and not interrupted:
         proc_log, proc_wall = fly_in_process(scenario, config_dir)
         summary['in_process_wall_s'] = proc_wall
         summary['in_process_rtf'] = scenario.duration_s / proc_wall
@@ -397,6 +409,10 @@ def _main(args) -> int:
         proc_log.save_npz(run_dir / 'flight_in_process.npz')
     (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2, default=float))
     print_summary(summary, run_dir)
+    if interrupted:
+        print(f'make run: {terminal}; every node was stopped, the run folder holds the '
+              'flight so far', file=sys.stderr)
+        return 130
     return 0
 
 
