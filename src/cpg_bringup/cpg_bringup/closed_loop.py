@@ -26,7 +26,8 @@ from cpg_controller.controller import ControllerSettings, CpgCommand, FlightCont
 from cpg_controller.ros_frames import odometry_arrays_to_state
 from cpg_controller.scenario import Scenario
 from cpg_flight_sim import frames
-from cpg_flight_sim.params import JOINT_NAMES, InitialState, VehicleConfig
+from cpg_flight_sim.params import (JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT, InitialState,
+                                   VehicleConfig)
 from cpg_flight_sim.simulator import Simulator
 from cpg_network.graph import configuration_a
 from cpg_network.network import CpgNetwork, CpgParameters
@@ -108,7 +109,11 @@ class ClosedLoop:
                              f'simulator step {self.sim.h} s')
         self._sim_per_cpg = int(round(sim_ratio))
         names = self.cpg.joint_names
-        self._to_sim = np.array([names.index(j) for j in JOINT_NAMES])
+        # A CPG with the fold oscillators drives the two-segment wing's 8 joints.
+        sim_joints = JOINT_NAMES_TWO_SEGMENT if set(JOINT_NAMES_TWO_SEGMENT) <= set(names) \
+            else JOINT_NAMES
+        self.sim_joint_names = tuple(sim_joints)
+        self._to_sim = np.array([names.index(j) for j in sim_joints])
         self.tick = 0
         self.last_command: CpgCommand | None = None
         self.event = None
@@ -136,8 +141,8 @@ class ClosedLoop:
         self.cpg.set_parameters(command_to_cpg_parameters(command, self._cpg_base))
         n = self._cpg_per_tick
         cmd_t = np.empty(n)
-        pos = np.empty((n, 6))
-        vel = np.empty((n, 6))
+        pos = np.empty((n, len(self._to_sim)))
+        vel = np.empty((n, len(self._to_sim)))
         # Stamps from step counts, as the simulator computes its own time (k h): an
         # accumulated CPG time drifts (1e-12 s by 8 s), past the simulator's stamp
         # tolerance, and would shift every command by a step (the nodes stamp in ns).
@@ -228,7 +233,7 @@ class _Recorder:
             t=t, position_ned=x[:, 0:3], velocity_body=x[:, 3:6], euler=euler,
             rates_body=x[:, 10:13],
             joint_t=np.concatenate(self.jt) if self.jt else np.zeros(0),
-            joint_names=JOINT_NAMES,
+            joint_names=loop.sim_joint_names,
             joint_position=np.concatenate(self.jp) if self.jp else np.zeros((0, 6)),
             joint_velocity=np.concatenate(self.jv) if self.jv else np.zeros((0, 6)),
             cpg_t=np.array(self.st), sync_edges=tuple(f'{e.i}->{e.j}' for e in g.edges),

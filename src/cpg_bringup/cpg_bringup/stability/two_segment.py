@@ -79,37 +79,13 @@ def jointed_network(fold_amp_deg: float, fold_offset_deg: float,
 
 
 class JointedLoop(ClosedLoop):
-    """ClosedLoop whose command tables carry the two fold joints as well (8 joints)."""
+    """ClosedLoop of the jointed wing: its CPG has the fold oscillators, so the command
+    tables carry 8 joints (ClosedLoop picks them); joints are not recorded."""
 
     def __init__(self, *args, **kw):
         kw.setdefault('options', LoopOptions(record_joints=False))
         super().__init__(*args, **kw)
-        names = self.cpg.joint_names
-        self._to_sim = np.array([names.index(j) for j in JOINT_NAMES_TWO_SEGMENT])
-
-    def step_tick(self):
-        """ClosedLoop.step_tick with 8-joint command tables (same schedule and stamps)."""
-        from ..closed_loop import command_to_cpg_parameters
-        o = self.options
-        self.controller.set_settings(self._settings_at(self.t))
-        command = self.controller.update(self.vehicle_state())
-        self.last_command = command
-        self.cpg.set_parameters(command_to_cpg_parameters(command, self._cpg_base))
-        n = self._cpg_per_tick
-        m = len(self._to_sim)
-        cmd_t, pos, vel = np.empty(n), np.empty((n, m)), np.empty((n, m))
-        k0 = self.tick * n * self._sim_per_cpg
-        for i in range(n):
-            p, v = self.cpg.outputs()
-            cmd_t[i] = (k0 + i * self._sim_per_cpg) * self.sim.h
-            pos[i] = p[self._to_sim]
-            vel[i] = v[self._to_sim]
-            self.cpg.step(o.cpg_step_s)
-        _, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg)
-        self.tick += 1
-        if event is not None:
-            self.event = event
-        return cmd_t, pos, vel
+        assert len(self._to_sim) == len(JOINT_NAMES_TWO_SEGMENT)
 
 
 def jointed_map(settings, fold_amp_deg, fold_offset_deg, vehicle=None) -> LoopMap:
