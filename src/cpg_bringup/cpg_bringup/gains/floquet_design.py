@@ -72,9 +72,12 @@ def describe(z: np.ndarray) -> str:
 
 
 def design(base: ControllerSettings, names: tuple, x0, z0=None, maxfev: int = 150,
-           settle: int = 40, log=print):
-    """Nelder-Mead over `names` (fields of base) minimising the orbit's spectral radius."""
-    P = LoopMap(base)
+           settle: int = 40, log=print, P: LoopMap | None = None):
+    """Nelder-Mead over `names` (fields of base) minimising the orbit's spectral radius.
+
+    P: the Poincare map to design on (default LoopMap(base), the one-segment loop).
+    Returns (best settings, best radius, its orbit z, the radius at x0)."""
+    P = P or LoopMap(base)
     z_start = P.settle(beats=60) if z0 is None else np.asarray(z0, float)
     memo = {'z': z_start}
 
@@ -95,7 +98,7 @@ def design(base: ControllerSettings, names: tuple, x0, z0=None, maxfev: int = 15
                    options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
     best = base.replace(**dict(zip(names, map(float, res.x))))
     log(f'best {dict(zip(names, np.round(res.x, 4)))}: radius {res.fun:.4f}')
-    return best, res.fun, memo['z']
+    return best, float(res.fun), memo['z'], r0
 
 
 def yaw_rate(z: np.ndarray) -> float:
@@ -277,8 +280,8 @@ def main(argv=None):
         print('straight orbit (no lateral gains):', describe(z), flush=True)
         r, mu = radius(P, z)
         print('radius', round(r, 4), 'largest', np.round(mu[:4], 4), flush=True)
-        best, r, z = design(base, LATERAL, [0.02, -0.75, 0.004, 0.03, 0.002], z0=z,
-                            maxfev=a.maxfev)
+        best, r, z, _ = design(base, LATERAL, [0.02, -0.75, 0.004, 0.03, 0.002], z0=z,
+                               maxfev=a.maxfev, P=P)
         print({k: v for k, v in to_people(best).items() if k in LATERAL}, 'radius', r)
         return
     base = ControllerSettings.from_mapping(dict(STRAIGHT_GAINS, yaw_damping=not a.no_yaw_damping),

@@ -174,30 +174,14 @@ def evaluate(point: dict) -> dict:
 
 
 def design_lateral(settings, fold_amp_deg, fold_offset_deg, maxfev=40, log=print):
-    """Nelder-Mead over the lateral gains minimising the jointed orbit's radius."""
-    from scipy.optimize import minimize
-    from ..gains.floquet_design import orbit, radius
+    """Nelder-Mead over the lateral gains minimising the jointed orbit's radius
+    (gains.floquet_design.design on the jointed-wing map). Returns (best, radius, r0)."""
+    from ..gains.floquet_design import design
     P = jointed_map(settings, fold_amp_deg, fold_offset_deg)
-    memo = {'z': P.settle(beats=150)}
     x0 = [getattr(settings, k) for k in LATERAL]
-
-    def cost(g):
-        P.settings = settings.replace(**dict(zip(LATERAL, map(float, g))))
-        z = orbit(P, memo['z'], settle=40, newton=False)
-        if z is None or abs(z[3]) > 1.4 or z[0] < 0.5:
-            return 10.0
-        r, _ = radius(P, z)
-        if r < 1.0:
-            memo['z'] = z
-        return r
-
-    r0 = cost(np.asarray(x0, float))
-    log(f'lateral design start {dict(zip(LATERAL, np.round(x0, 4)))}: radius {r0:.4f}')
-    res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
-                   options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
-    best = settings.replace(**dict(zip(LATERAL, map(float, res.x))))
-    log(f'lateral design best {dict(zip(LATERAL, np.round(res.x, 4)))}: radius {res.fun:.4f}')
-    return best, float(res.fun), r0
+    best, r, _, r0 = design(settings, LATERAL, x0, z0=P.settle(beats=150), maxfev=maxfev,
+                            log=log, P=P)
+    return best, r, r0
 
 
 def fly(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0, roll0_deg=10.0):
