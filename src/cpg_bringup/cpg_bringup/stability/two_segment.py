@@ -255,33 +255,26 @@ def main(argv=None):
     z0 = P0.settle(beats=150)
     report['rigid_radius'] = radius(P0, z0)[0]
     print(f'rigid wing straight orbit radius {report["rigid_radius"]:.4f}', flush=True)
-    points = grid()
-    res = run_sweep(evaluate, points, out / 'cache', workers=a.workers, desc='two-segment',
-                    version=VERSION)
-    rows = [{**{k: v for k, v in p.items() if k != 'params_file'}, **r}
-            for p, r in zip(points, res)]
-    rows.sort(key=lambda r: r.get('radius', 10.0))
-    report['grid'] = rows
-    for r in rows:
-        print(f"rho_f {r['fold_amp_deg']:4.0f} Dfold {r['fold_offset_deg']:6.0f} D0 "
-              f"{r['delta0_deg']:6.0f} f {r['frequency_hz']:.3f}: radius "
-              f"{r.get('radius', float('nan')):.4f} {r.get('lost', r.get('error', ''))}")
+    def sweep(points, desc):
+        """Evaluate the points (parallel, cached), print a line each, sorted by radius."""
+        res = run_sweep(evaluate, points, out / 'cache', workers=a.workers, desc=desc,
+                        version=VERSION)
+        rows = sorted(({**{k: v for k, v in p.items() if k != 'params_file'}, **r}
+                       for p, r in zip(points, res)), key=lambda r: r.get('radius', 10.0))
+        for r in rows:
+            print(f"{desc} rho_f {r['fold_amp_deg']:4.0f} Dfold {r['fold_offset_deg']:6.0f} "
+                  f"D0 {r['delta0_deg']:6.0f} f {r['frequency_hz']:.3f}: radius "
+                  f"{r.get('radius', float('nan')):.4f} {r.get('lost', r.get('error', ''))}")
+        return rows
+
+    rows = report['grid'] = sweep(grid(), 'two-segment')
     # Refinement around the best settled point of the coarse grid.
     b = rows[0]
     fine = grid(fold_amps=sorted({max(5.0, b['fold_amp_deg'] + d) for d in (0.0, 5.0, 10.0)}),
                 fold_offsets=tuple(b['fold_offset_deg'] + d for d in (-15.0, 0.0, 15.0)),
                 delta0s=tuple(b['delta0_deg'] + d for d in (-5.0, 0.0, 5.0, 10.0)),
                 freqs=(b['frequency_hz'],))
-    res = run_sweep(evaluate, fine, out / 'cache', workers=a.workers, desc='refine',
-                    version=VERSION)
-    fine_rows = [{**{k: v for k, v in p.items() if k != 'params_file'}, **r}
-                 for p, r in zip(fine, res)]
-    fine_rows.sort(key=lambda r: r.get('radius', 10.0))
-    report['refine'] = fine_rows
-    for r in fine_rows:
-        print(f"refine rho_f {r['fold_amp_deg']:4.0f} Dfold {r['fold_offset_deg']:6.0f} D0 "
-              f"{r['delta0_deg']:6.0f}: radius {r.get('radius', float('nan')):.4f} "
-              f"{r.get('lost', r.get('error', ''))}")
+    fine_rows = report['refine'] = sweep(fine, 'refine')
     allrows = sorted(rows + fine_rows, key=lambda r: r.get('radius', 10.0))
     # the stable point with the deepest fold (a jointed wing worth the name), else the best
     stable = [r for r in allrows if r.get('radius', 10.0) < 1.0]
