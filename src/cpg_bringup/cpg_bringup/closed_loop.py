@@ -35,12 +35,6 @@ from cpg_network.network import CpgNetwork, CpgParameters
 from .flightlog import FlightLog
 
 
-def state_to_odometry_arrays(x: np.ndarray):
-    """Simulator state (13,) NED/FRD -> (position ENU, quaternion ENU/FLU, v FLU, omega FLU)."""
-    return (frames.ned_to_enu(x[0:3]), frames.quat_ned_frd_to_enu_flu(x[6:10]),
-            frames.frd_to_flu(x[3:6]), frames.frd_to_flu(x[10:13]))
-
-
 def initial_state_from_scenario(values: dict, base: InitialState | None = None) -> InitialState:
     """InitialState from a scenario's `initial_state` mapping (keys as in vehicle.yaml)."""
     base = base or InitialState()
@@ -129,7 +123,7 @@ class ClosedLoop:
         return self.tick * self.options.control_period_s
 
     def vehicle_state(self):
-        return odometry_arrays_to_state(self.t, *state_to_odometry_arrays(self.sim.state))
+        return odometry_arrays_to_state(self.t, *frames.state_to_enu_flu(self.sim.state))
 
     def step_tick(self):
         """One control period. Returns the command table the simulator followed."""

@@ -443,7 +443,6 @@ def fly_in_process(scenario, config_dir):
 
 
 def _ros_param(path, node, name, default):
-    import yaml
     data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
     return (data.get(node) or {}).get('ros__parameters', {}).get(name, default)
 

@@ -183,3 +183,12 @@ def quat_enu_flu_to_ned_frd(q_xyzw) -> np.ndarray:
     r = _Q_NED_IN_ENU * Rotation.from_quat(np.asarray(q_xyzw, dtype=float)) * _Q_FRD_IN_FLU
     q = r.as_quat()
     return -q if q[3] < 0 else q
+
+
+def state_to_enu_flu(x):
+    """Simulator state (13,) NED/FRD -> (position ENU, quaternion FLU->ENU (x,y,z,w),
+    velocity FLU, angular rate FLU): what odometry carries. The one conversion of the
+    state, used by flight_sim_node and by the in-process loop alike, so the two paths
+    see the same numbers."""
+    return (ned_to_enu(x[0:3]), quat_ned_frd_to_enu_flu(x[6:10]),
+            frd_to_flu(x[3:6]), frd_to_flu(x[10:13]))

@@ -116,15 +116,8 @@ def ns_to_stamp(ns: int) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=nsec)
 
 
-def state_to_ros(x):
-    """Simulator state (13,) NED/FRD -> (position ENU, quaternion FLU->ENU (x,y,z,w),
-    velocity FLU, angular rate FLU). The one place the node converts the state."""
-    return (frames.ned_to_enu(x[0:3]), frames.quat_ned_frd_to_enu_flu(x[6:10]),
-            frames.frd_to_flu(x[3:6]), frames.frd_to_flu(x[10:13]))
-
-
 def ros_to_state(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
-    """Inverse of :func:`state_to_ros` (for tests and consumers that want NED/FRD back)."""
+    """Inverse of :func:`frames.state_to_enu_flu` (for tests and consumers that want NED/FRD back)."""
     x = np.empty(13)
     x[0:3] = frames.enu_to_ned(p_enu)
     x[3:6] = frames.flu_to_frd(v_flu)
@@ -681,7 +674,7 @@ class FlightSimNode(Node):
             self._pub_clock.publish(ClockMsg(clock=stamp))
             return
         if stream == 'odom':
-            p, q, v, w = state_to_ros(sim._x)
+            p, q, v, w = frames.state_to_enu_flu(sim._x)
             m = Odometry()
             m.header.stamp = stamp
             m.header.frame_id = self._world_frame
