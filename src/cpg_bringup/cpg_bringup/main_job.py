@@ -128,33 +128,23 @@ PRESET_TOPICS = [
 
 
 class ClockWatch:
-    """Follows /clock from this process (a node in a context of its own)."""
+    """Follows /clock (and the simulator's terminal event) from this process."""
 
     def __init__(self, env):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
-        self._rclpy = rclpy
+
+        from .private_node import PrivateNode
         self.terminal_event = ''
-        self.context = Context()
-        from rclpy.signals import SignalHandlerOptions
-        # No rclpy signal handler: Ctrl-C must reach the main job as KeyboardInterrupt
-        # (rclpy's would only shut this context down and the flight would go on).
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']),
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('main_job_clock_watch', context=self.context,
-                                      start_parameter_services=False, enable_rosout=False)
         self.t = 0.0
+        self._private = PrivateNode('main_job_clock_watch', int(env['ROS_DOMAIN_ID']))
+        self.node, self.executor = self._private.node, self._private.executor
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
 
     def _on_clock(self, msg):
         self.t = msg.clock.sec + 1e-9 * msg.clock.nanosec
@@ -182,18 +172,16 @@ class ClockWatch:
         if not client.wait_for_services(timeout_sec=timeout_s):
             return []               # a node that died is reported by the launcher
         future = client.list_parameters()
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-        if not future.done():
+        if not self._private.spin_until(future, timeout_s):
             return []
         declared = set(future.result().result.names)
         return sorted(wanted - declared)
 
     def spin(self, timeout_s: float = 0.05):
-        self.executor.spin_once(timeout_sec=timeout_s)
+        self._private.spin_once(timeout_s)
 
     def close(self):
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
+        self._private.close()
 
 
 def _flatten_keys(params: dict, prefix: str = ''):

@@ -42,36 +42,27 @@ def _coerce(text: str, current):
 
 class _Client:
     def __init__(self, node_name: str, timeout_s: float = TIMEOUT_S):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter_client import AsyncParameterClient
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node(f'cpg_param_{os.getpid()}', context=self.context,
-                                      start_parameter_services=False)
+
+        from .private_node import PrivateNode
+        self._private = PrivateNode(f'cpg_param_{os.getpid()}')
         self.target = node_name if node_name.startswith('/') else '/' + node_name
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.client = AsyncParameterClient(self.node, self.target)
+        self.client = AsyncParameterClient(self._private.node, self.target)
         self.timeout_s = timeout_s
         if not self.client.wait_for_services(timeout_sec=timeout_s):
+            self.close()
             raise SystemExit(f'cpg_param: node {self.target} not found in ROS_DOMAIN_ID='
                              f'{os.environ.get("ROS_DOMAIN_ID", "0")} within {timeout_s:g} s; '
                              'is it running (and is env.sh sourced in this shell)?')
 
     def call(self, future):
-        self.executor.spin_until_future_complete(future, timeout_sec=self.timeout_s)
-        if not future.done():
+        if not self._private.spin_until(future, self.timeout_s):
             raise SystemExit(f'cpg_param: {self.target} did not answer within '
                              f'{self.timeout_s:g} s')
         return future.result()
 
     def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
+        self._private.close()
 
 
 def main(argv=None) -> int:
