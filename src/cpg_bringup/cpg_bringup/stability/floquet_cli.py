@@ -15,9 +15,14 @@ beat, rate = (|dz_N| / |dz_0|)^(1/N); it must agree with |mu|max within 10 %.
 The rate in the mode's own coordinates (V^-1 dz, exact for a complex pair) is
 printed too.
 
-The Appendix A model (stability/appendix_a.py) is flown at the same f, Delta_0
-(lead-lag phase Delta = Delta_21 + Delta_0 = 90 deg + Delta_0) and gains; its four
-multipliers are compared with the full model's longitudinal ones.
+The Appendix A model (stability/appendix_a.py), with the full vehicle's mass, I_yy,
+wing, root offset and c.p., the same gains and lead-lag phase Delta = Delta_21 +
+Delta_0 - K theta - K_q q, in two variants ('vehicle': with the stroke-plane angle,
+c_m0, rotational lift, pitch damping and exact flow of the full model; 'printed':
+the appendix as printed, sign erratum fixed). For each, its orbit at the same f and
+Delta_0, and its orbit at the full orbit's mean speed and climb (f and Delta_0
+solved for); its four multipliers are printed next to the full model's longitudinal
+ones, with their product against Liouville's integral of the Jacobian's trace.
 
 Without --trim/--speeds/--gain the operating point is config/flight_controller.yaml
 as it stands (frequency and Delta_0 included).
@@ -25,6 +30,7 @@ as it stands (frequency and Delta_0 included).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import pathlib
@@ -35,9 +41,9 @@ import numpy as np
 from cpg_controller.controller import ControllerSettings
 
 from ..trim import BeatMap, default_settings, shoot, trim_settings, trim_table
+from . import appendix_a
 from .appendix_a import AppendixAParams
-from .appendix_a import rhs as appendix_a_rhs
-from .floquet import find_periodic_orbit, monodromy
+from .floquet import monodromy
 from .loop_map import describe_multiplier
 
 TOLERANCE = 0.10
@@ -109,80 +115,59 @@ def longitudinal(result: dict, count: int = 4) -> list:
     return out[:count]
 
 
-def appendix_a_map(p: AppendixAParams, deadline: float, rtol: float = 1e-8):
-    """Appendix A's period map with a guard: NaN once the state runs away (|V| > 60 m/s,
-    |q| > 600 rad/s, V < 0.3 m/s) or after the wall-clock deadline (the model tumbles fast)."""
-    from scipy.integrate import solve_ivp
-    T = 1.0 / p.frequency_hz
+def appendix_a_multipliers(settings: ControllerSettings, period_s: float, z: np.ndarray,
+                           means: dict, vehicle=None, previous: dict | None = None) -> dict:
+    """The Appendix A model's orbits next to the full model's orbit z (period_s, means).
 
-    def runaway(t, y, p):          # alpha' has 1/V: stop before V reaches 0 too
-        return min(60.0 - abs(y[0]) - abs(y[2]) / 10.0, y[0] - 0.3)
-    runaway.terminal = True
-
-    class _Budget(Exception):
-        pass
-
-    def f(t, y, p, count=[0]):
-        count[0] += 1
-        if count[0] % 1000 == 0 and time.monotonic() > deadline:
-            raise _Budget()
-        return appendix_a_rhs(t, y, p)
-
-    def P(x):
-        if time.monotonic() > deadline or not np.all(np.isfinite(x)):
-            return np.full(4, np.nan)
-        try:
-            sol = solve_ivp(f, (0.0, T), np.asarray(x, float), args=(p,), events=runaway,
-                            rtol=rtol, atol=rtol * 1e-2, method='DOP853')
-        except _Budget:
-            return np.full(4, np.nan)
-        if not sol.success or sol.t[-1] < T * (1.0 - 1e-12):
-            return np.full(4, np.nan)
-        return sol.y[:, -1]
-    return P
-
-
-def appendix_a_multipliers(settings: ControllerSettings, frequency_hz: float, z: np.ndarray,
-                           pitch_rad: float, budget_s: float = 20.0) -> dict:
-    """Appendix A's orbit (Newton shooting from the full model's orbit) and multipliers.
-
-    Same f, Delta_0 and gains; Delta = Delta_21 + Delta_32 (the lead-lag phase relative
-    to the flap). The orbit found is flagged `comparable` only when it is near the full
-    model's (speed within 2 m/s, pitch within 30 deg)."""
-    p = AppendixAParams(frequency_hz=frequency_hz,
-                        delta0=settings.delta_nominal + settings.delta0,
-                        k_theta=settings.k_theta, k_q=settings.k_q,
-                        amp_flap=settings.amp_flap, amp_lead_lag=settings.amp_lead_lag,
-                        amp_pitch=settings.amp_pitch, bias_lead_lag=settings.bias_lead_lag,
-                        bias_pitch=settings.bias_pitch)
-    deadline = time.monotonic() + budget_s
-    P = appendix_a_map(p, deadline)
+    Two variants (stability/appendix_a.py, docs/stability.md): 'vehicle', with the full
+    vehicle's stroke-plane angle, c_m0, rotational lift, pitch damping and exact flow,
+    and 'printed', the appendix as printed (sign erratum fixed). Both take the full
+    model's mass, I_yy, wing, root offset, c.p., amplitudes, biases and gains, the
+    frequency 1/T' of its orbit and its flap phase at the section. For each:
+    'same', the orbit at the same f and Delta_0 (Newton from the full model's
+    (V, alpha, q, theta)), and 'matched', the orbit with the full orbit's mean
+    horizontal speed and climb, f and Delta_0 solved for (from the full orbit, else
+    from `previous`, the last operating point's result: continuation)."""
+    from cpg_flight_sim.params import load_vehicle_config
+    vehicle = vehicle if vehicle is not None else load_vehicle_config().vehicle
     u, w = z[0], z[2]
     x0 = np.array([math.hypot(u, w), math.atan2(w, u), z[6], z[4]])
-    free_run = []
-    x = x0.copy()
-    for _ in range(5):
-        x = P(x)
-        free_run.append(x.tolist())
-        if not np.all(np.isfinite(x)):
-            break
-    try:
-        o = find_periodic_orbit(P, x0, eps=1e-6, tol=1e-8, max_iter=25)
-    except (np.linalg.LinAlgError, ValueError) as e:
-        return dict(converged=False, message=str(e), free_run=free_run)
-    if not o.converged:
-        if time.monotonic() > deadline:
-            return dict(converged=False, free_run=free_run,
-                        message=f'no orbit within the {budget_s:g} s budget')
-        return dict(converged=False, message=o.message, free_run=free_run)
-    M = monodromy(P, o.x, 1e-6, central=True)
-    mu = np.linalg.eigvals(M)
-    mu = mu[np.argsort(-np.abs(mu))]
-    comparable = bool(abs(o.x[0] - x0[0]) < 2.0 and abs(o.x[3] - pitch_rad) < math.radians(30))
-    return dict(converged=True, message=o.message, x=o.x.tolist(), start=x0.tolist(),
-                comparable=comparable, free_run=free_run,
-                multipliers=[[float(m.real), float(m.imag)] for m in mu],
-                mu_max=float(np.max(np.abs(mu))))
+    out = dict(start=x0.tolist())
+    for name, extended in (('vehicle', True), ('printed', False)):
+        p = AppendixAParams.from_vehicle(vehicle, settings, 1.0 / period_s, extended=extended,
+                                         exo_phase=appendix_a.exo_phase_of_cpg(z[8:10]))
+        same = appendix_a.find_orbit(p, x0)
+        matched = appendix_a.matched_orbit(p, x0, means['speed_m_s'], means['climb_m_s'])
+        prev = (previous or {}).get(name, {}).get('matched', {})
+        if not matched.converged and prev.get('converged'):
+            q = p.replace(frequency_hz=prev['frequency_hz'],
+                          delta0=math.radians(prev['delta_deg']))
+            matched = appendix_a.matched_orbit(q, np.asarray(prev['x']), means['speed_m_s'],
+                                               means['climb_m_s'])
+            matched = dataclasses.replace(matched, message=matched.message + ' (continued '
+                                          'from the previous operating point)')
+        out[name] = dict(same=same.as_dict(), matched=matched.as_dict())
+    return out
+
+
+def _appendix_lines(a: dict, full_means: dict, delta_full_deg: float) -> list:
+    lines = []
+    for name, title in (('vehicle', 'Appendix A, vehicle terms'), ('printed',
+                                                                   'Appendix A, as printed')):
+        for key, what in (('same', 'same f, Delta'), ('matched', 'matched V, climb')):
+            o = a[name][key]
+            head = f'  {title} ({what}): '
+            if not o['converged']:
+                lines.append(head + f'no orbit ({o["message"]})')
+                continue
+            m = o['means']
+            mus = '; '.join(_fmt(mu) for mu in o['multipliers'])
+            lines.append(head + f'f {o["frequency_hz"]:.4f} Hz, Delta {o["delta_deg"]:.2f} deg '
+                         f'(full {delta_full_deg:.2f}), V {m["speed_m_s"]:.3f} m/s, climb '
+                         f'{m["climb_m_s"]:+.3f} m/s, pitch {math.degrees(m["pitch_rad"]):.2f} '
+                         f'deg (full {math.degrees(full_means["pitch_rad"]):.2f}): {mus}; '
+                         f'product {o["product"]:.5f} vs Liouville {o["liouville"]:.5f}')
+    return lines
 
 
 def _fmt(m) -> str:
@@ -242,6 +227,12 @@ def orbit_for(settings, z0, T0, log, settle: int = 60):
     return o
 
 
+def _appendix_matched(r: dict):
+    """The vehicle-terms Appendix A orbit at matched speed and climb, if one was found."""
+    a = ((r.get('appendix_a') or {}).get('vehicle') or {}).get('matched') or {}
+    return a if a.get('converged') else None
+
+
 def plot(results, xname, path) -> None:
     import matplotlib
     matplotlib.use('Agg')
@@ -259,12 +250,12 @@ def plot(results, xname, path) -> None:
         keep[k] = False
         ax[0].plot(mu[keep].real, mu[keep].imag, 'o', color=c, ms=5, label=r['label'])
         ax[0].plot(mu[k].real, mu[k].imag, 'x', color=c, ms=7)
-        a = r.get('appendix_a') or {}
-        if a.get('converged') and a.get('comparable'):
+        a = _appendix_matched(r)
+        if a is not None:
             ma = np.array([complex(*m) for m in a['multipliers']])
             ax[0].plot(ma.real, ma.imag, 's', mfc='none', color=c, ms=7)
     ax[0].plot([], [], 'kx', label='trivial (phase)')
-    ax[0].plot([], [], 'ks', mfc='none', label='Appendix A model')
+    ax[0].plot([], [], 'ks', mfc='none', label='Appendix A model (vehicle terms, matched)')
     ax[0].set_aspect('equal')
     ax[0].set_xlabel(r'Re $\mu$')
     ax[0].set_ylabel(r'Im $\mu$')
@@ -283,6 +274,16 @@ def plot(results, xname, path) -> None:
         ax[1].plot(xs, ys, 'o-', label=f'{j + 1}. largest |mu|')
     ax[1].plot(xs, [r['floquet']['check_rate'] for r in ok], 'k^', mfc='none', ms=9,
                label='check: measured rate per beat')
+    # The Appendix A model's (vehicle terms, matched speed and climb) two largest |mu|.
+    for j, mark in enumerate(('ks--', 'kD:')):
+        ya = []
+        for r in ok:
+            a = _appendix_matched(r)
+            mu = sorted((abs(complex(*m)) for m in a['multipliers']), reverse=True) if a else []
+            ya.append(mu[j] if j < len(mu) else np.nan)
+        if np.any(np.isfinite(ya)):
+            ax[1].plot(xs, ya, mark, mfc='none', ms=6, lw=0.8,
+                       label=f'Appendix A model: {j + 1}. largest |mu|')
     ax[1].axhline(1.0, color='r', lw=0.8, ls='--')
     ax[1].set_xlabel({'speed': 'trim speed V [m/s]', 'config': 'operating point'}.get(
         xname, xname))
@@ -333,6 +334,7 @@ def main(argv=None) -> int:
     points, xname = operating_points(args, base, log)
     results = []
     n_fail = 0
+    previous = None
     for label, xv, settings, z0, T0 in points:
         ts = time.monotonic()
         r = dict(label=label, x=xv, frequency_hz=settings.frequency_hz,
@@ -347,8 +349,9 @@ def main(argv=None) -> int:
         f = analyse_orbit(settings, o.z, o.period_s, check_beats=args.beats, size=args.size)
         r.update(period_s=o.period_s, z=o.z.tolist(), means=o.means, floquet=f)
         if not args.no_appendix_a:
-            r['appendix_a'] = appendix_a_multipliers(settings, settings.frequency_hz, o.z,
-                                                     o.means['pitch_rad'])
+            r['appendix_a'] = appendix_a_multipliers(settings, o.period_s, o.z, o.means,
+                                                     previous=previous)
+            previous = r['appendix_a']
         results.append(r)
         n_fail += not f['check_ok']
         lines = [f'{label}: f {settings.frequency_hz:.4f} Hz, Delta_0 '
@@ -366,20 +369,10 @@ def main(argv=None) -> int:
                      f'{100 * f["check_rel_error"]:.2f} % -> '
                      f'{"agree" if f["check_ok"] else "DISAGREE"} (within 10 %)')
         lon = longitudinal(f)
-        a = r.get('appendix_a')
         lines.append('  full model, longitudinal: ' + '; '.join(_fmt(m) for m in lon))
-        if a is not None:
-            if a.get('converged'):
-                lines.append('  Appendix A model:          ' + '; '.join(
-                    _fmt(m) for m in a['multipliers']) + f'  (orbit V {a["x"][0]:.2f} m/s, '
-                    f'theta {math.degrees(a["x"][3]):.1f} deg at the section'
-                    + ('' if a['comparable'] else '; NOT comparable: far from the full '
-                       "model's orbit") + ')')
-            else:
-                fr = a.get('free_run') or []
-                lines.append(f'  Appendix A model: no periodic orbit ({a["message"]}); free '
-                             f'run from the full orbit: ' + ', '.join(
-                                 f'q {x[2]:.0f} rad/s' for x in fr[:3]))
+        if r.get('appendix_a') is not None:
+            lines += _appendix_lines(r['appendix_a'], o.means,
+                                     math.degrees(settings.delta_nominal + settings.delta0))
         log('\n'.join(lines))
     (out / 'floquet.json').write_text(json.dumps(
         dict(x_name=xname, results=results, wall_s=time.monotonic() - t0), indent=1,
