@@ -92,6 +92,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
+        self._subscriptions = {}
         self._running = True
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -111,8 +112,14 @@ class Probe:
         def on_msg(msg):
             box.append((time.monotonic(), msg))
         with self.lock:
-            self.node.create_subscription(msg_type, topic, on_msg, qos)
+            self._subscriptions[id(box)] = self.node.create_subscription(
+                msg_type, topic, on_msg, qos)
         return box
+
+    def stop_listening(self, box: list) -> None:
+        """Stop filling `box` (a list `listen` returned); what it holds stays."""
+        with self.lock:
+            self.node.destroy_subscription(self._subscriptions.pop(id(box)))
 
     def publisher(self, msg_type, topic, qos=RELIABLE):
         with self.lock:

@@ -6,15 +6,13 @@ time. What is injected and what must happen (docs/faults.md has the figures):
 * the CPG killed mid-flight in realtime pacing: the simulator's watchdog puts the wings in
   the safe state and says so on /diagnostics; a restarted CPG's commands flow again;
 * the CPG killed in lockstep: the simulator stops time, waits, and reports the wait on
-  /diagnostics and in its log naming joint_commands; a CPG restarted in lockstep does not
-  get the flight going again (xfail, docs/faults.md);
+  /diagnostics and in its log naming joint_commands; a CPG restarted in lockstep gets the
+  flight going again;
 * the controller killed: the CPG reports the timeout, holds its last parameters, and the
   commands (and the flight) go on;
 * malformed joint_commands (NaN, inf, wrong lengths, unknown, missing and duplicate names,
   stamps going backwards): every one refused and counted by reason on /diagnostics, and
-  the flight identical to a clean one, bit for bit; the same at 10x the CPG's rate: the
-  simulator survives and counts, but the flight changes (xfail: valid commands are lost
-  with the flood, docs/faults.md);
+  the flight identical to a clean one, bit for bit; the same at 10x the CPG's rate;
 * invalid parameter sets sent to every node through /<node>/set_parameters: each refused
   with a reason, the value unchanged.
 
@@ -188,19 +186,11 @@ def test_lockstep_cpg_restarted_the_flight_resumes(tmp_path):
             time.sleep(0.5)
             t_stuck = clock_s(clock)
             launcher.start(fh.cpg_spec('lockstep'))
-            try:
-                probe.wait(lambda: clock_s(clock) > t_stuck + 0.1, 5,
-                           'simulated time moving after the restart', launcher.check)
-            except TimeoutError:
-                sim = fh.last_status(diags, 'simulator')
-                cpg = fh.last_status(diags, 'cpg_network')
-                assert sim[2] == WARN and sim[1]['waiting_for'] == 'joint_commands'
-                pytest.xfail(
-                    f'known limitation (docs/faults.md): after a CPG restart in lockstep the '
-                    f'flight stays at t = {t_stuck:.3f} s; the simulator reports "{sim[3]}", '
-                    f'the new CPG reports "{cpg[3] if cpg else None}" (waiting_for '
-                    f"{cpg[1]['waiting_for'] if cpg else None!r}): the controller answered "
-                    'this tick already, so the new CPG (wait_for_parameters) never gets a set')
+            # The controller re-sends its last set when the simulator re-publishes the
+            # state it waits at, so the new CPG (wait_for_parameters) gets one.
+            probe.wait(lambda: clock_s(clock) > t_stuck + 0.1, 5,
+                       'simulated time moving after the restart', launcher.check)
+            print(f'stopped at t = {t_stuck:.3f} s; moving again after the restart')
         finally:
             probe.close()
 
@@ -310,6 +300,8 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
                 n0, t0 = len(cmds), time.monotonic()
                 time.sleep(0.3)
                 rate = (len(cmds) - n0) / (time.monotonic() - t0)
+                # The probe would receive the flood too (and spend the flooder's CPU on it).
+                probe.stop_listening(cmds)
                 sent = {k: 0 for k in KINDS}
                 figures.update(cpg_rate_hz=rate, target_hz=rate_multiple * rate, sent=sent)
 
@@ -338,8 +330,15 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
                 if thread is not None:
                     thread.join(5)
             figures['rtf'] = (FLIGHT_S - FLOOD_FROM_S) / (time.monotonic() - t_fly)
-            time.sleep(0.6)                      # the last counts reach /diagnostics
+            # The last counts reach /diagnostics (period 0.5 s); with a flood, until every
+            # message sent is counted or 3 s have passed.
+            time.sleep(0.6)
             status = fh.last_status(diags, 'simulator')
+            end = time.monotonic() + 3.0
+            total = sum(figures.get('sent', {}).values())
+            while (int(status[1]['rejected_total']) < total and time.monotonic() < end):
+                time.sleep(0.25)
+                status = fh.last_status(diags, 'simulator')
             by_stamp = {}
             for _, m in list(odom):
                 p, q, v = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
@@ -382,35 +381,34 @@ def test_malformed_commands_are_refused_counted_and_the_flight_unchanged(tmp_pat
 
 
 def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
-    """Malformed commands at 10x the CPG's rate, with the default timeouts."""
+    """Malformed commands at 10x the CPG's rate, with the default timeouts: every one is
+    taken, refused and counted, and the flight is the one without them, bit for bit (the
+    simulator drains its reader on each callback, so the flood cannot evict the CPG's
+    commands from the keep-last history)."""
     clean, _, _ = clean_flight
-    try:
-        flooded, status, figures = fly(tmp_path, 186, 10.0, patient=False)
-    except TimeoutError as error:
-        pytest.xfail(f'known bug (docs/faults.md): the 10x flood evicted valid CPG commands '
-                     f'from the simulator\'s keep-last reader history and the lockstep chain '
-                     f'stalled ({error})')
+    flooded, status, figures = fly(tmp_path, 186, 10.0, patient=False)
     kv, sent = status[1], figures['sent']
     total = sum(sent.values())
     print(f"CPG {figures['cpg_rate_hz']:.0f} commands/s; flood target "
           f"{figures['target_hz']:.0f}/s, achieved {figures['achieved_hz']:.0f}/s for "
           f"{figures['flood_s']:.1f} s, {total} sent; flight at real-time factor "
           f"{figures['rtf']:.2f}; counters {kv}")
-    assert figures['achieved_hz'] > 0.7 * figures['target_hz']
-    # The simulator survives, refuses what it takes and counts it by reason.
-    assert 0 < int(kv['rejected_total']) <= total
-    assert all(int(kv[c]) > 0 for c in set(KINDS.values()))
-    assert kv['terminal_event'] == '' or 'diverged' in kv['terminal_event']
+    assert figures['achieved_hz'] > 0.7 * figures['target_hz'], 'the flooder fell behind'
+    # What reaches the simulator is refused and counted by reason, none of it accepted
+    # (one accepted command per step: the CPG's). The flooder's own keep-last writer
+    # drops what the back-pressured reader has not acknowledged, so fewer than were
+    # sent may arrive.
+    taken = int(kv['rejected_total'])
+    assert 0.5 * total < taken <= total
+    assert int(kv['accepted']) == int(kv['steps'])
+    for counter in set(KINDS.values()):
+        assert 0 < int(kv[counter]) <= sum(n for k, n in sent.items() if KINDS[k] == counter)
+    assert kv['terminal_event'] == ''
+    assert kv['lockstep_timeouts'] == '0'
     n, diff = largest_difference(clean, flooded)
-    print(f'{n} odometry samples compared, largest difference {diff:g}; the simulator took '
-          f"{kv['rejected_total']} of {total} malformed messages")
-    if diff != 0.0:
-        pytest.xfail(
-            f'known bug (docs/faults.md): at 10x the simulator took only '
-            f"{kv['rejected_total']} of {total} flood messages: the keep-last depth-1000 "
-            'reader history overflowed and evicted valid CPG commands too; the lost '
-            'commands stall the lockstep chain past the CPG 1 s timeout, and the flight '
-            f'differs (largest odometry difference {diff:.3g})')
+    print(f'{n} odometry samples compared, largest difference {diff:g}; the simulator '
+          f'took and refused {taken} of {total} ({100 * taken / total:.1f} %)')
+    assert diff == 0.0                                       # lockstep: bit for bit
 
 
 # --------------------------------------------------------------------------- parameters

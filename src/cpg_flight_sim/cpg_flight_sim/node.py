@@ -6,7 +6,7 @@ on every topic, REP-103/REP-147), keeps time and publishes; the physics is
 
 Topics (relative names):
 
-* sub ``joint_commands`` (sensor_msgs/JointState, reliable, depth 1000): position [rad]
+* sub ``joint_commands`` (sensor_msgs/JointState, reliable, keep-all): position [rad]
   and velocity [rad/s] by joint name (docs/architecture.md), ``header.stamp`` = the
   simulated time they apply from. Refused whole (counted on /diagnostics by reason):
   missing or unknown or duplicate names, position/velocity lengths not matching the
@@ -150,7 +150,10 @@ class FlightSimNode(Node):
         self._apply_all()
         self._build_sim(self._read_params())
 
-        reliable_cmd = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+        # Keep-all: a reader whose history is full refuses new samples and the reliable
+        # writers send them again later, where keep-last would evict the oldest whoever
+        # sent it (a flood would then cost the CPG's commands, docs/faults.md).
+        reliable_cmd = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
                                   reliability=ReliabilityPolicy.RELIABLE)
         state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                                reliability=ReliabilityPolicy.RELIABLE)
@@ -413,6 +416,32 @@ class FlightSimNode(Node):
 
     # ------------------------------------------------------------ commands
     def _on_command(self, msg: JointState):
+        # Drain what else is queued before returning to the executor. The executor costs
+        # ~0.1-0.2 ms per callback, so a single-threaded Python node taking one message
+        # per callback falls behind a flood of ~5 k/s, and the keep-last reader history
+        # then evicts the oldest samples whoever sent them, the CPG's valid commands
+        # among them (docs/faults.md). A take costs ~10 us: draining keeps the history
+        # short at any rate a publisher can reach on this machine.
+        self._take_command(msg)
+        for _ in range(self._DRAIN_MAX):
+            queued = self._take_queued_command()
+            if queued is None:
+                break
+            self._take_command(queued)
+
+    # Messages taken per callback beyond the one delivered, a bound so a flood cannot
+    # starve the tick timer and the diagnostics (the executor runs them in between).
+    _DRAIN_MAX = 2000
+
+    def _take_queued_command(self) -> Optional[JointState]:
+        """The next queued joint command, or None (the executor's own take, rclpy's
+        Subscription has no public take; rclpy is pinned in requirements.txt)."""
+        sub = self._sub
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        return None if taken is None else taken[0]
+
+    def _take_command(self, msg: JointState):
         cmd = self._parse(msg)
         if cmd is not None:
             self._counts['accepted'] += 1
