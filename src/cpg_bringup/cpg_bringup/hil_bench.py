@@ -187,6 +187,10 @@ def main(argv=None) -> int:
     ap.add_argument('--nice', type=int, default=0,
                     help='run the simulator, the CPG and this process at niceness N (negative: '
                          'higher priority than the rest of the machine; needs CAP_SYS_NICE)')
+    ap.add_argument('--rt-priority', type=int, default=0,
+                    help='run the simulator, the CPG and this process under SCHED_FIFO at '
+                         'priority N (1-99; as `chrt -f N`, needs CAP_SYS_NICE; 0: normal '
+                         'scheduling). What a HIL rig does; the kernel keeps 5 %% for the rest')
     ap.add_argument('--out', type=pathlib.Path, default=None,
                     help='folder for the node logs (default: a temporary folder)')
     a = ap.parse_args(argv)
@@ -195,6 +199,17 @@ def main(argv=None) -> int:
         print(f'hil_bench: --command-rate-hz {a.command_rate_hz:g}: must be 1000 / n Hz '
               '(the CPG steps at 1 kHz)', file=sys.stderr)
         return 2
+    if not 0 <= a.rt_priority <= 99:
+        print(f'hil_bench: --rt-priority {a.rt_priority}: must be 1-99 (SCHED_FIFO) or 0',
+              file=sys.stderr)
+        return 2
+    if a.rt_priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.rt_priority))
+        except PermissionError:
+            print('hil_bench: --rt-priority needs CAP_SYS_NICE (root, or `setcap '
+                  'cap_sys_nice+ep` on the interpreter); run without it', file=sys.stderr)
+            return 2
     out = a.out or pathlib.Path(tempfile.mkdtemp(prefix='hil_bench-'))
     try:
         result = run(a, int(round(decimation)), out)
@@ -234,12 +249,18 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
                    params_files=[str(cfg / 'cpg_network.yaml')],
                    parameters={'pacing': 'clock', 'seed': -1, 'publish_decimation': decimation,
                                'use_sim_time': False}, stop_order=1)
+    prefix = []
     if a.nice:
         os.nice(a.nice)                       # this process (the subscriber) as well
-        for i, spec in enumerate((sim, cpg)):
-            exe = resolve_executable(spec.package, spec.executable)
-            spec = dataclasses.replace(spec, command=['nice', '-n', str(a.nice), str(exe)])
-            sim, cpg = (spec, cpg) if i == 0 else (sim, spec)
+        prefix += ['nice', '-n', str(a.nice)]
+    if a.rt_priority:
+        # Before the probe's threads exist, so that they inherit the policy (on Linux it
+        # is per thread); chrt does the same for the nodes and their DDS threads.
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.rt_priority))
+        prefix += ['chrt', '-f', str(a.rt_priority)]
+    if prefix:
+        sim, cpg = (dataclasses.replace(spec, command=prefix + [str(resolve_executable(
+            spec.package, spec.executable))]) for spec in (sim, cpg))
     bias = math.radians(a.bias_deg)
     with Launcher(out, env=env) as launcher:
         os.environ['ROS_DOMAIN_ID'] = str(a.domain_id)
@@ -299,6 +320,7 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
         'watchdog_trips': sim_diag.get('watchdog_trips'),
         'terminal_event': sim_diag.get('terminal_event'),
         'load_average_1min': os.getloadavg()[0], 'cpus': os.cpu_count(), 'nice': a.nice,
+        'rt_priority': a.rt_priority,
         'logs': str(out / 'logs'),
     }
 
