@@ -15,6 +15,7 @@ flight_sim:
     input_timeout_s: 2.0            # lockstep: report a missing joint_commands producer after this
     lockstep_on_timeout: wait       # wait | continue (with the held command)
     command_timeout_s: 0.1          # realtime watchdog (wall clock)
+    max_command_lead_s: 1.0         # commands stamped further ahead are refused
     safe_joint_positions_deg: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # wings spread, level: glide
     actuator_enabled: false         # servo model: first-order lag + rate limit
     actuator_bandwidth_rad_s: 200.0

@@ -11,7 +11,7 @@ time. What is injected and what must happen (docs/faults.md has the figures):
 * the controller killed: the CPG reports the timeout, holds its last parameters, and the
   commands (and the flight) go on;
 * malformed joint_commands (NaN, inf, wrong lengths, unknown, missing and duplicate names,
-  stamps going backwards): every one refused and counted by reason on /diagnostics, and
+  stamps going backwards, a stamp 1000 s ahead): every one refused and counted by reason on /diagnostics, and
   the flight identical to a clean one, bit for bit; the same at 10x the CPG's rate;
 * invalid parameter sets sent to every node through /<node>/set_parameters: each refused
   with a reason, the value unchanged.
@@ -262,13 +262,15 @@ def malformed(kind: str, stamp_ns: int) -> JointState:
         m.name[5] = 'left_flap'
     elif kind == 'backwards':
         pass                        # valid, stamped before what the simulator holds
+    elif kind == 'far_ahead':       # valid, stamped 1000 s ahead of the simulated time
+        m.header.stamp.sec += 1000
     return m
 
 
 KINDS = {'nan': 'non_finite', 'inf': 'non_finite', 'short_position': 'length_mismatch',
          'long_velocity': 'length_mismatch', 'unknown_name': 'unknown_name',
          'missing_name': 'missing_name', 'duplicate_name': 'duplicate_name',
-         'backwards': 'stamp_backwards'}
+         'backwards': 'stamp_backwards', 'far_ahead': 'stamp_ahead'}
 FLIGHT_S = 1.5
 FLOOD_FROM_S = 0.2
 # Wall-clock timeouts long enough that a loaded machine cannot trip them: a flight then
@@ -278,7 +280,7 @@ PATIENT = {'input_timeout_s': 60.0}
 
 def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
     """A lockstep flight of FLIGHT_S simulated seconds; with rate_multiple > 0, malformed
-    commands (every kind in turn) at that multiple of the CPG's measured command rate from
+    commands (every kind in turn) at that multiple of the CPG's command rate from
     FLOOD_FROM_S on. Returns (odom by stamp, final simulator status, flood figures)."""
     timeouts = PATIENT if patient else {}
     with Launcher(tmp_path / f'run{domain}', env=fh.env_for(domain)) as launcher:
@@ -297,28 +299,34 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
             stop = threading.Event()
             thread = None
             if rate_multiple > 0:
-                n0, t0 = len(cmds), time.monotonic()
+                n0, t0, c0 = len(cmds), time.monotonic(), clock_s(clock)
                 time.sleep(0.3)
                 rate = (len(cmds) - n0) / (time.monotonic() - t0)
+                per_sim_s = (len(cmds) - n0) / (clock_s(clock) - c0)
                 # The probe would receive the flood too (and spend the flooder's CPU on it).
                 probe.stop_listening(cmds)
                 sent = {k: 0 for k in KINDS}
-                figures.update(cpg_rate_hz=rate, target_hz=rate_multiple * rate, sent=sent)
+                figures.update(cpg_rate_hz=rate, sent=sent)
 
                 def flooder():
+                    # Locked to the CPG's rate: rate_multiple messages per CPG command (the
+                    # commands counted by the simulated time they cover), so that a flight
+                    # the flood slows down is flooded at the same multiple, not more.
                     kinds = list(KINDS)
-                    period = 1.0 / (rate_multiple * rate)
-                    start, i = time.monotonic(), 0
+                    start, clock0, i = time.monotonic(), clock_s(clock), 0
                     while not stop.is_set():
+                        due = rate_multiple * per_sim_s * (clock_s(clock) - clock0)
+                        if i >= due:
+                            time.sleep(0.0005)
+                            continue
                         kind = kinds[i % len(kinds)]
                         pub.publish(malformed(kind, 100_000_000))   # 0.1 s: in the past
                         sent[kind] += 1
                         i += 1
-                        lag = start + i * period - time.monotonic()
-                        if lag > 0:
-                            time.sleep(lag)
-                    figures['achieved_hz'] = i / (time.monotonic() - start)
-                    figures['flood_s'] = time.monotonic() - start
+                    wall = time.monotonic() - start
+                    figures['achieved_hz'] = i / wall
+                    figures['flood_s'] = wall
+                    figures['multiple'] = i / max(1e-9, per_sim_s * (clock_s(clock) - clock0))
                 thread = threading.Thread(target=flooder, daemon=True)
                 thread.start()
             t_fly = time.monotonic()
@@ -363,13 +371,14 @@ def largest_difference(a: dict, b: dict):
 
 def test_malformed_commands_are_refused_counted_and_the_flight_unchanged(tmp_path,
                                                                          clean_flight):
-    """Every kind of malformed command in turn, at a tenth of the CPG's command rate (a
-    rate the simulator takes in full; the flood below is what it does not)."""
+    """Every kind of malformed command in turn, one per CPG command (the flood below is
+    ten)."""
     clean, clean_status, _ = clean_flight
-    flooded, status, figures = fly(tmp_path, 184, 0.1)
+    flooded, status, figures = fly(tmp_path, 184, 1.0)
     kv, sent = status[1], figures['sent']
     print(f"CPG {figures['cpg_rate_hz']:.0f} commands/s; malformed "
-          f"{figures['achieved_hz']:.0f}/s, {sum(sent.values())} sent; counters {kv}")
+          f"{figures['achieved_hz']:.0f}/s ({figures['multiple']:.2f}x the CPG's commands), "
+          f"{sum(sent.values())} sent; counters {kv}")
     assert clean_status[1]['rejected_total'] == '0'
     assert int(kv['rejected_total']) == sum(sent.values())    # every one taken, refused
     for counter in set(KINDS.values()):
@@ -389,11 +398,11 @@ def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
     flooded, status, figures = fly(tmp_path, 186, 10.0, patient=False)
     kv, sent = status[1], figures['sent']
     total = sum(sent.values())
-    print(f"CPG {figures['cpg_rate_hz']:.0f} commands/s; flood target "
-          f"{figures['target_hz']:.0f}/s, achieved {figures['achieved_hz']:.0f}/s for "
-          f"{figures['flood_s']:.1f} s, {total} sent; flight at real-time factor "
+    print(f"CPG {figures['cpg_rate_hz']:.0f} commands/s before the flood; flood "
+          f"{figures['multiple']:.1f}x the CPG's commands, {figures['achieved_hz']:.0f}/s "
+          f"for {figures['flood_s']:.1f} s, {total} sent; flight at real-time factor "
           f"{figures['rtf']:.2f}; counters {kv}")
-    assert figures['achieved_hz'] > 0.7 * figures['target_hz'], 'the flooder fell behind'
+    assert figures['multiple'] > 0.9 * 10.0, 'the flooder fell behind'
     # What reaches the simulator is refused and counted by reason, none of it accepted
     # (one accepted command per step: the CPG's). The flooder's own keep-last writer
     # drops what the back-pressured reader has not acknowledged, so fewer than were

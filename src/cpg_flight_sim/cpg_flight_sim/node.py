@@ -10,7 +10,8 @@ Topics (relative names):
   and velocity [rad/s] by joint name (docs/architecture.md), ``header.stamp`` = the
   simulated time they apply from. Refused whole (counted on /diagnostics by reason):
   missing or unknown or duplicate names, position/velocity lengths not matching the
-  names, NaN/inf, stamps going backwards. Angles beyond the joint limits are clamped
+  names, NaN/inf, stamps going backwards, stamps more than ``max_command_lead_s`` ahead
+  (of the simulated time; in realtime pacing, of the system clock too). Angles beyond the joint limits are clamped
   (as a saturating servo) and counted. An empty velocity array means zero velocity.
 * pub ``odom`` (nav_msgs/Odometry): pose of ``base_link`` (FLU) in ``odom`` (ENU), twist
   in ``base_link`` (FLU). ``imu`` (sensor_msgs/Imu, frame ``base_link``): orientation,
@@ -143,7 +144,7 @@ class FlightSimNode(Node):
         self._declare()
         self._counts = {k: 0 for k in ('accepted', 'missing_name', 'unknown_name',
                                        'duplicate_name', 'length_mismatch', 'non_finite',
-                                       'stamp_backwards', 'clamped_angles', 'watchdog_trips',
+                                       'stamp_backwards', 'stamp_ahead', 'clamped_angles', 'watchdog_trips',
                                        'lockstep_timeouts', 'realtime_overruns')}
         self._sim: Optional[Simulator] = None
         self._vehicle: Optional[VehicleConfig] = None
@@ -235,6 +236,10 @@ class FlightSimNode(Node):
         d('command_timeout_s', 0.1, _float_desc(
             'realtime watchdog: commands older than this (wall) put the wings in the safe '
             'state [s]', 0.001, 60.0))
+        d('max_command_lead_s', 1.0, _float_desc(
+            'a command stamped more than this ahead of both the simulated time and the '
+            'system clock is refused (stamp_ahead): one such stamp, accepted, would make '
+            'every real command after it "stamped backwards" [s]', 0.001, 3600.0))
         d('safe_joint_positions_deg', [0.0] * 6, _desc(
             'safe wing state (6 or 8 joint angles, architecture order) [deg]: watchdog '
             'target and the command before the first one'))
@@ -358,6 +363,7 @@ class FlightSimNode(Node):
         self._input_timeout = float(vals['input_timeout_s'])
         self._on_timeout = vals['lockstep_on_timeout']
         self._cmd_timeout = float(vals['command_timeout_s'])
+        self._max_lead_ns = round(float(vals['max_command_lead_s']) * 1e9)
         self._max_steps = int(vals['max_steps_per_callback'])
         self._world_frame = vals['world_frame_id']
         self._body_frame = vals['body_frame_id']
@@ -485,6 +491,15 @@ class FlightSimNode(Node):
         stamp = stamp_to_ns(msg.header.stamp)
         if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
             self._counts['stamp_backwards'] += 1
+            return None
+        # Commands are stamped in simulated time (lockstep, or a CPG on /clock) or, in
+        # realtime pacing only, on the system clock (a CPG on the wall clock): ahead of
+        # those by more than the lead, a stamp is wrong (and would lock every later
+        # command out as "stamped backwards").
+        lead = self._max_lead_ns
+        if stamp > self._sim.k * self._h_ns + lead and (
+                self.pacing == 'lockstep' or stamp > time.time_ns() + lead):
+            self._counts['stamp_ahead'] += 1
             return None
         clamped = np.clip(pos, self._lo, self._hi)
         nc = int(np.count_nonzero(clamped != pos))
@@ -767,7 +782,8 @@ class FlightSimNode(Node):
         st.hardware_id = 'cpg_flight_sim'
         rejected = sum(self._counts[k] for k in ('missing_name', 'unknown_name',
                                                  'duplicate_name', 'length_mismatch',
-                                                 'non_finite', 'stamp_backwards'))
+                                                 'non_finite', 'stamp_backwards',
+                                                 'stamp_ahead'))
         if sim.terminated:
             st.level = DiagnosticStatus.ERROR
             st.message = sim.event.message

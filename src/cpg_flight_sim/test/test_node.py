@@ -183,6 +183,8 @@ def test_node_survives_malformed_joint_states(harness):
         h.pub.publish(joint_msg(k * 1_000_000, pos, vel))
         if rep % 7 == 6:
             h.pub.publish(joint_msg((k - 3) * 1_000_000, pos, vel))   # stamp backwards
+        if rep % 9 == 8:
+            h.pub.publish(joint_msg(k * 1_000_000 + 10**12, pos, vel))  # 1000 s ahead
         k += 5
     assert h.spin(10.0, lambda: h.node.counts()['accepted'] == 20
                   and h.node.simulator.k == 96)
@@ -190,11 +192,12 @@ def test_node_survives_malformed_joint_states(harness):
     assert c['missing_name'] == 40 and c['unknown_name'] == 20
     assert c['length_mismatch'] == 20 and c['non_finite'] == 40
     assert c['duplicate_name'] == 20 and c['stamp_backwards'] == 2
+    assert c['stamp_ahead'] == 2          # refused, so the commands after them still count
     assert c['clamped_angles'] == 4
     assert h.spin(5.0, lambda: len(h.diags) > 0)
     d = h.last_diag()
     vals = {kv.key: kv.value for kv in d.values}
-    assert int(vals['rejected_total']) == 142
+    assert int(vals['rejected_total']) == 144
     assert h.odom and all(np.all(np.isfinite(odom_state(m))) for m in h.odom)
     assert np.all(np.isfinite(h.node.simulator.state))
 
