@@ -228,6 +228,8 @@ def main(argv=None) -> int:
           f"samples")
     print(f"command-to-effect [ms] over {eff['n']} of {result['toggles']} changes: "
           f"p50 {f(eff['p50'])}  p99 {f(eff['p99'])}  max {f(eff['max'])}")
+    print(f"simulator: commands arrive {result['sim_command_age_ms_p50']} ms (p50), "
+          f"{result['sim_command_age_ms_p99']} ms (p99) after their stamp (its last 256)")
     print(f"simulator: measured real-time factor {result['sim_rtf_measured']}, "
           f"realtime_overruns {result['realtime_overruns']}, watchdog_trips "
           f"{result['watchdog_trips']}, terminal event {result['terminal_event']!r}")
@@ -317,6 +319,8 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
                                       for k, v in _percentiles(transport).items()},
         'sim_rtf_measured': sim_diag.get('real_time_factor_measured'),
         'realtime_overruns': sim_diag.get('realtime_overruns'),
+        'sim_command_age_ms_p50': sim_diag.get('command_age_ms_p50'),
+        'sim_command_age_ms_p99': sim_diag.get('command_age_ms_p99'),
         'watchdog_trips': sim_diag.get('watchdog_trips'),
         'terminal_event': sim_diag.get('terminal_event'),
         'load_average_1min': os.getloadavg()[0], 'cpus': os.cpu_count(), 'nice': a.nice,

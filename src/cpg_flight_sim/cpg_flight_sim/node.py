@@ -88,6 +88,7 @@ REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_r
            'noise_seed', 'initial_position_ned_m', 'initial_velocity_body_m_s',
            'initial_euler_deg', 'initial_omega_body_rad_s', 'hold_attitude'}
 READ_ONLY = {'pacing'}
+REALTIME_TICK_S = 0.001
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -179,8 +180,9 @@ class FlightSimNode(Node):
         self._make_diag_timer()
         # Realtime steps on this wall tick: 1 ms keeps the step lateness p99 under 2 ms
         # (2 ms measured 2.9 ms, docs/faults.md); lockstep only reports waits on it.
-        tick_s = 0.001 if self.pacing == 'realtime' else 0.002
-        self._tick_timer = self.create_timer(tick_s, self._on_tick, clock=self._wall)
+        self._tick_s = REALTIME_TICK_S if self.pacing == 'realtime' else 0.002
+        self._tick_timer = self.create_timer(self._tick_s, self._on_tick, clock=self._wall)
+        self._ages = deque(maxlen=256)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._on_post_set)
         self.get_logger().info(
@@ -406,7 +408,7 @@ class FlightSimNode(Node):
         self._waited_s = 0.0
         self._last_heartbeat = time.monotonic()
         self._event_logged = False
-        self._wall0 = time.monotonic()
+        self._wall0 = None              # realtime: set at the first tick (grid on the ticks)
         self._k_wall0 = 0
         self._last_cmd_wall = None
         self._watchdog = False
@@ -455,6 +457,9 @@ class FlightSimNode(Node):
             if self.pacing == 'realtime':
                 self._cmds.clear()
                 self._cmds.append(cmd)
+                # Age on arrival against the system clock: meaningful for a producer that
+                # stamps on it (a CPG on the wall clock), the HIL case.
+                self._ages.append(time.time_ns() - cmd.stamp_ns)
             elif self._cmds and self._cmds[-1].stamp_ns == cmd.stamp_ns:
                 self._cmds[-1] = cmd              # same stamp: the newer one wins
             else:
@@ -652,10 +657,14 @@ class FlightSimNode(Node):
 
     def _run_realtime(self, now, force=False):
         sim = self._sim
+        if self._wall0 is None:
+            # The step grid on the tick timer's phase: a boundary 50 us before this tick,
+            # so each tick finds the step that just became due (not up to a tick later).
+            self._k_wall0, self._wall0 = sim.k, now - 5e-5
         target = self._k_wall0 + int((now - self._wall0) * self._rtf / (self._h_ns * 1e-9))
         if target - sim.k > 10 * self._max_steps:   # too far behind: skip ahead in time base
             self._counts['realtime_overruns'] += 1
-            self._k_wall0, self._wall0 = sim.k, now
+            self._k_wall0, self._wall0 = sim.k, now - 5e-5
             target = sim.k
         stale = (self._last_cmd_wall is None or now - self._last_cmd_wall > self._cmd_timeout)
         if stale and not self._watchdog and self.pacing == 'realtime' \
@@ -807,6 +816,10 @@ class FlightSimNode(Node):
               ('waiting_for', COMMAND_TOPIC if self._wait_since is not None else ''),
               ('waited_s', f'{self._waited_s:.3f}' if self._wait_since is not None else '0'),
               ('terminal_event', sim.event.message if sim.terminated else '')]
+        if self.pacing == 'realtime' and self._ages:
+            a = np.asarray(self._ages) * 1e-6
+            kv += [('command_age_ms_p50', f'{np.percentile(a, 50):.3f}'),
+                   ('command_age_ms_p99', f'{np.percentile(a, 99):.3f}')]
         kv += [(k, str(v)) for k, v in self._counts.items()]
         st.values = [KeyValue(key=k, value=v) for k, v in kv]
         arr = DiagnosticArray()

@@ -434,6 +434,19 @@ class CpgNetworkNode(Node):
             self._wait_started = time.monotonic()
             self.stats['waits'] += 1
 
+    def _scheduled_ns(self, now_ns: int) -> int:
+        """When this call of the timer was due (a timer fires late, never early).
+
+        The CPG's time starts there, and so the published steps (every decimation-th, the
+        timer's period apart) are due exactly at the timer's calls: each call publishes
+        the step it was due for. Started at `now_ns` instead, the first call's lateness
+        became a phase of the whole run: a later call that was less late found its step
+        still ahead and published the one before, a period (5 ms at 200 Hz) older."""
+        until = self._timer.time_until_next_call()
+        if until is None:
+            return now_ns
+        return now_ns + until - self._timer.timer_period_ns
+
     def _on_clock_timer(self) -> None:
         try:
             now_ns = self._clock_now_ns()
@@ -442,12 +455,12 @@ class CpgNetworkNode(Node):
             if self._wait_first and not self._got_set:
                 return
             if self._t_ns is None:
-                self._t_ns = now_ns
+                self._t_ns = self._scheduled_ns(now_ns)
             elif self._t_ns > now_ns + CLOCK_JUMP_BACK_NS and (
                     self.pacing == 'clock' or self._horizon_ns is None):
                 # The clock went back (a simulator restarted): follow it.
                 self.stats['clock_resets'] += 1
-                self._t_ns = now_ns
+                self._t_ns = self._scheduled_ns(now_ns)
             if self.pacing == 'clock':
                 self._run_until(now_ns + 1)
             elif self._horizon_ns is None:
