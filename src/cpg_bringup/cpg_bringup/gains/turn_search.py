@@ -63,20 +63,41 @@ def settle(P: LoopMap, z: np.ndarray, beats: int):
     return z, h.mean(axis=0), float(h[:, 0].std())
 
 
-def sweep(name: str, values, beats=60, log=print):
+def people_changes(pairs) -> dict:
+    """['name=value', ...] (people's names, angles as <name>_deg) as settings fields."""
+    from cpg_controller.controller import to_internal
+    return to_internal({k: float(v) for k, v in (p.split('=', 1) for p in pairs or ())})
+
+
+def set_map_period(P: LoopMap, frequency_hz: float, max_beats: int = 4) -> int:
+    """Make one evaluation of P span the fewest whole wingbeats (up to max_beats) that fill
+    a whole number of control ticks at frequency_hz (9.52 Hz: 2 beats in 21 ticks);
+    returns the beats per evaluation. The heading rate printed is then the mean over them."""
+    dt = P.loop.options.control_period_s
+    for k in range(1, max_beats + 1):
+        ticks = k / (frequency_hz * dt)
+        if abs(ticks - round(ticks)) < 1e-6:
+            P.ticks = int(round(ticks))
+            return k
+    raise ValueError(f'{frequency_hz} Hz: no whole number of ticks in {max_beats} beats')
+
+
+def sweep(name: str, values, beats=60, log=print, also=None):
     """From the 40-deg orbit of the path, move setting `name` (people's units) through
-    `values` in order, settling at each."""
+    `values` in order, settling at each. also: further settings changes (fields, SI)
+    applied from the first value on (e.g. a larger lead_lag_diff_limit)."""
     P, base, path = turn_path(log=lambda s: None)
     x = path[-1][1]
     z = x[:P.size]
-    fixed = dict(roll_ref=float(x[-2]), asym_delta=float(x[-1]))
+    fixed = dict(roll_ref=float(x[-2]), asym_delta=float(x[-1]), **(also or {}))
     log(f'40-deg orbit: roll_ref {math.degrees(fixed["roll_ref"]):.2f} deg, asym_delta '
         f'{math.degrees(fixed["asym_delta"]):.2f} deg')
     for v in values:
         key = name[:-4] if name.endswith('_deg') else name
         P.settings = base.replace(**dict(fixed, **{key: math.radians(v) if name.endswith(
             '_deg') else float(v)}))
-        out = settle(P, z, beats)
+        per_map = set_map_period(P, P.settings.frequency_hz)
+        out = settle(P, z, max(1, beats // per_map))
         if out is None:
             log(f'{name} {v}: orbit lost')
             break
@@ -96,6 +117,8 @@ def main(argv=None):
     s.add_argument('name', help='a ControllerSettings name, angles as <name>_deg')
     s.add_argument('values', type=float, nargs='+')
     s.add_argument('--beats', type=int, default=60)
+    s.add_argument('--set', nargs='*', default=[], metavar='NAME=VALUE',
+                   help='further settings (people\'s names) held through the sweep')
     f = sub.add_parser('flight', help='fly config/scenarios/paper_flight.yaml in one process')
     f.add_argument('--trace', type=float, default=1.0, help='trace step [s] (0: none)')
     a = ap.parse_args(argv)
@@ -106,7 +129,7 @@ def main(argv=None):
         for s_, x, *_ in path:
             print(f'  s {s_:.1f}: {math.degrees(x[-2]):.2f}, {math.degrees(x[-1]):.2f}')
     elif a.cmd == 'sweep':
-        sweep(a.name, a.values, a.beats)
+        sweep(a.name, a.values, a.beats, also=people_changes(a.set))
     else:
         log = fly(load_scenario_data())
         if a.trace > 0:
