@@ -47,6 +47,12 @@ timeline:
   - {t: 12.8, ramp_s: 0.4, set: {roll_ref_deg: 30.78, asym_delta_deg: -6.08}}
   - {t: 13.2, ramp_s: 0.4, set: {roll_ref_deg: 34.53, asym_delta_deg: -6.17}}
   - {t: 13.6, ramp_s: 0.4, set: {roll_ref_deg: 38.31, asym_delta_deg: -6.2}}
+  # In the bank, 0.25 deg less flap amplitude (less thrust: the turn flies slower)
+  # and 1.2 deg more roll_ref: 41.5 deg and 58 deg/s in 15-20 s instead of 40.2 and
+  # 55 (turn_search: every neighbour within +-0.1 deg of amplitude and +-0.25 deg of
+  # roll_ref also recovers; 0.25 deg further spins in). The amplitude returns only
+  # from 25 s, after the recovery path (returned at 20 s the recovery spins in).
+  - {t: 14.0, label: slower bank, ramp_s: 1.0, set: {amp_flap_deg: 49.75, roll_ref_deg: 39.5}}
   # The recovery (from 20 s): the same path back, 0.5 s a step.
   - {t: 20.0, label: yaw damping back, set: {hold_frequency: false, yaw_damping: true}}
   - {t: 20.0, label: recovery, ramp_s: 0.5, set: {roll_ref_deg: 34.53, asym_delta_deg: -6.17}}
@@ -59,3 +65,4 @@ timeline:
   - {t: 23.5, ramp_s: 0.5, set: {roll_ref_deg: 4.2, asym_delta_deg: -1.13}}
   - {t: 24.0, ramp_s: 0.5, set: {roll_ref_deg: 3.15, asym_delta_deg: -1.08}}
   - {t: 24.5, ramp_s: 0.5, set: {roll_ref_deg: 0.0, asym_delta_deg: 0.0}}
+  - {t: 25.0, label: flap amplitude back, ramp_s: 3.0, set: {amp_flap_deg: 50.0}}
