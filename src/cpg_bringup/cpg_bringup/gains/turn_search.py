@@ -1,6 +1,6 @@
 """The banked turn of the paper flight: its entry path, its limits, and the flight.
 
-Three commands (docs/gain_search.md has the numbers they print):
+Commands (docs/gain_search.md has the numbers they print):
 
 * ``path``: the continuation of banked orbits from straight flight to the 40-deg
   orbit with the straight-flight gains (floquet_design.continuation; Newton on the
@@ -13,10 +13,18 @@ Three commands (docs/gain_search.md has the numbers they print):
   and speed printed; the evidence of how far the turn can be pushed (a faster
   heading rate needs a slower orbit, about g tan(phi) / V, and every setting that
   slows the orbit loses it within a few degrees or hundredths).
+* ``orbit``: as ``sweep``, but each value's orbit is the map's fixed point (Newton
+  shooting from the previous one) with its largest Floquet multipliers: settling
+  alone does not reach the orbit (a multiplier ~0.99 decays over ~100 beats).
+* ``speed``: Newton continuation of the 40-deg orbit toward lower speed, with roll_ref,
+  asym_delta and one lift/drag setting as unknowns and roll, speed and climb as
+  constraints (floquet_design.turn_orbit).
+* ``bank``: the committed flight with the settings of its bank entry at 14 s
+  replaced (people's names), each returned from 25 s to its value before the bank.
 * ``flight``: the committed scenario flown in one process (as the main job builds
   it), with its checker figures.
 
-Run:  python -m cpg_bringup.gains.turn_search path|sweep|flight [options]
+Run:  python -m cpg_bringup.gains.turn_search path|sweep|orbit|speed|bank|flight [options]
 """
 from __future__ import annotations
 
@@ -28,9 +36,10 @@ import numpy as np
 
 from cpg_controller.controller import ControllerSettings
 
+from ..stability.floquet import find_periodic_orbit
 from ..stability.loop_map import LoopMap
 from .floquet_design import (SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate,
-                             continuation)
+                             continuation, radius, turn_orbit)
 from .flight_metrics import fly, fmt, load_scenario_data, metrics, trace
 
 
@@ -106,6 +115,108 @@ def sweep(name: str, values, beats=60, log=print, also=None):
             f'rate {math.degrees(hr):.1f} deg/s, V {V:.2f} m/s, climb {climb:.2f} m/s', flush=True)
 
 
+def _value(name: str, v: float) -> tuple:
+    """(field, SI value) of a people's name and value."""
+    return (name[:-4], math.radians(v)) if name.endswith('_deg') else (name, float(v))
+
+
+def _orbit_line(P: LoopMap, z: np.ndarray) -> str:
+    """Roll, pitch, mean heading rate, speed, climb and the four largest |multipliers|
+    of the orbit through z (the near-1 pair holds the CPG's phase direction, which the
+    control ticks make only nearly neutral, and the slow mode)."""
+    _, mu = radius(P, z)
+    P(z)
+    return (f'roll {math.degrees(z[3]):.1f} pitch {math.degrees(z[4]):.1f} deg, heading rate '
+            f'{math.degrees(beat_heading_rate(P)):.1f} deg/s, V {np.linalg.norm(z[:3]):.2f} m/s, '
+            f'climb {climb_rate(z):.2f} m/s | |mu| {np.round(np.abs(mu[:4]), 3)}')
+
+
+def orbits(name: str, values, settle_beats=0, also=None, log=print):
+    """From the 40-deg orbit, the fixed point of the map (Newton) at each value of `name`."""
+    P, base, path = turn_path(log=lambda s: None)
+    x = path[-1][1]
+    z = x[:P.size]
+    fixed = dict(dict(roll_ref=float(x[-2]), asym_delta=float(x[-1])), **(also or {}))
+    for v in values:
+        key, val = _value(name, v)
+        P.settings = base.replace(**dict(fixed, **{key: val}))
+        try:
+            o = find_periodic_orbit(P, z, P.default_eps(), tol=1e-7, max_iter=20,
+                                    settle=settle_beats)
+        except FloatingPointError:
+            o = None
+        if o is None or not o.residual < 1e-4:
+            log(f'{name} {v}: no fixed point found (Newton residual '
+                f'{o.residual if o else float("inf"):.1e})')
+            break
+        z = o.x
+        log(f'{name} {v}: {_orbit_line(P, z)}', flush=True)
+
+
+def speed_continuation(name: str, speeds, climb=0.02, log=print):
+    """Banked orbits at 40 deg of roll, climb `climb` [m/s] and each speed [m/s]: Newton on
+    (z, roll_ref, asym_delta, name) from the 40-deg orbit, one speed after the other."""
+    P, base, path = turn_path(log=lambda s: None)
+    x0 = path[-1][1]
+    n = P.size
+    key = name[:-4] if name.endswith('_deg') else name
+    unknowns = ('roll_ref', 'asym_delta', key)
+    x = np.concatenate([x0, [getattr(base, key)]])
+    for V in speeds:
+        xn, res = turn_orbit(P, base, math.radians(40.0), float(V), x, tol=1e-6, max_iter=15,
+                             unknowns=unknowns, extra={'climb': climb}, rate_kind='speed')
+        if not res < 1e-3:
+            log(f'V {V}: Newton stalled (residual {res:.1e})')
+            break
+        x = xn
+        scale = math.degrees(1.0) if name.endswith('_deg') else 1.0
+        log(f'V {V}: roll_ref {math.degrees(x[n]):.2f} asym_delta {math.degrees(x[n + 1]):.2f} '
+            f'{name} {x[n + 2] * scale:.3f} | {_orbit_line(P, x[:n])}', flush=True)
+
+
+BANK_T, BACK_T = 14.0, 25.0
+
+
+def bank_variant(changes: dict, data=None) -> dict:
+    """The committed scenario with the bank entry's settings at BANK_T replaced by
+    `changes` (people's names); every changed setting but roll_ref returns from BACK_T
+    over 3 s to its value before the bank (roll_ref follows the recovery path)."""
+    import copy
+    from cpg_controller.controller import to_people
+    from ..main_job import controller_settings_from_params_file
+    from .flight_metrics import config_dir
+    d = copy.deepcopy(data or load_scenario_data())
+    cfg = config_dir() / 'flight_controller.yaml'
+    before = to_people(controller_settings_from_params_file(cfg))
+    before.update(d.get('settings') or {})
+    timeline = [e for e in d['timeline'] if e.get('label') not in ('slower bank',
+                                                                    'flap amplitude back')]
+    for e in timeline:
+        if e['t'] < BANK_T:
+            before.update(e['set'])
+    timeline.append({'t': BANK_T, 'label': 'slower bank', 'ramp_s': 1.0, 'set': dict(changes)})
+    back = {k: before[k] for k in changes if k != 'roll_ref_deg'}
+    if back:
+        timeline.append({'t': BACK_T, 'label': 'flap amplitude back', 'ramp_s': 3.0,
+                         'set': back})
+    d['timeline'] = sorted(timeline, key=lambda e: e['t'])
+    return d
+
+
+def bank_line(changes: dict) -> str:
+    m = metrics(fly(bank_variant(changes)))
+    ok = (m['t_end'] >= 29.99 and m['finite'] and m['min_alt'] > 0.0
+          and m.get('end_roll_max_abs_last_s', 99.0) < 10.0
+          and abs(m.get('end_yaw_rate_mean_last_s', 99.0)) < 10.0)
+    nan = float('nan')
+    return (f'{changes}: roll {m.get("turn_roll_mean", nan):.1f} '
+            f'({m.get("turn_roll_min", nan):.1f}..{m.get("turn_roll_max", nan):.1f}) deg, heading rate '
+            f'{m.get("turn_yaw_rate_mean", nan):.1f} deg/s, V {m.get("turn_speed_mean", nan):.2f} '
+            f'm/s in 15-20 s | last second: roll max {m.get("end_roll_max_abs_last_s", nan):.1f} '
+            f'deg, heading rate {m.get("end_yaw_rate_mean_last_s", nan):.1f} deg/s | min alt '
+            f'{m["min_alt"]:.1f} m: {"recovers" if ok else "LOST"}')
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='cmd', required=True)
@@ -119,6 +230,18 @@ def main(argv=None):
     s.add_argument('--beats', type=int, default=60)
     s.add_argument('--set', nargs='*', default=[], metavar='NAME=VALUE',
                    help='further settings (people\'s names) held through the sweep')
+    o = sub.add_parser('orbit', help='fixed points (Newton) while one setting moves')
+    o.add_argument('name', help='a ControllerSettings name, angles as <name>_deg')
+    o.add_argument('values', type=float, nargs='+')
+    o.add_argument('--settle', type=int, default=0, help='beats settled before each Newton')
+    o.add_argument('--set', nargs='*', default=[], metavar='NAME=VALUE')
+    c = sub.add_parser('speed', help='40-deg orbits toward lower speed (Newton continuation)')
+    c.add_argument('name', help='the third unknown, e.g. amp_flap_deg')
+    c.add_argument('speeds', type=float, nargs='+', help='[m/s], in order')
+    c.add_argument('--climb', type=float, default=0.02, help='[m/s]')
+    b = sub.add_parser('bank', help='the flight with other settings in the bank (from 14 s)')
+    b.add_argument('variants', nargs='+', metavar='NAME=VALUE[,NAME=VALUE...]',
+                   help='one flight per argument')
     f = sub.add_parser('flight', help='fly config/scenarios/paper_flight.yaml in one process')
     f.add_argument('--trace', type=float, default=1.0, help='trace step [s] (0: none)')
     a = ap.parse_args(argv)
@@ -130,6 +253,14 @@ def main(argv=None):
             print(f'  s {s_:.1f}: {math.degrees(x[-2]):.2f}, {math.degrees(x[-1]):.2f}')
     elif a.cmd == 'sweep':
         sweep(a.name, a.values, a.beats, also=people_changes(a.set))
+    elif a.cmd == 'orbit':
+        orbits(a.name, a.values, a.settle, also=people_changes(a.set))
+    elif a.cmd == 'speed':
+        speed_continuation(a.name, a.speeds, a.climb)
+    elif a.cmd == 'bank':
+        for v in a.variants:
+            print(bank_line({k: float(x) for k, x in (p.split('=', 1) for p in v.split(','))}),
+                  flush=True)
     else:
         log = fly(load_scenario_data())
         if a.trace > 0:
