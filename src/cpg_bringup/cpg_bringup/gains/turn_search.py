@@ -210,8 +210,8 @@ def bank_line(changes: dict) -> str:
           and abs(m.get('end_yaw_rate_mean_last_s', 99.0)) < 10.0)
     nan = float('nan')
     return (f'{changes}: roll {m.get("turn_roll_mean", nan):.1f} '
-            f'({m.get("turn_roll_min", nan):.1f}..{m.get("turn_roll_max", nan):.1f}) deg, heading rate '
-            f'{m.get("turn_yaw_rate_mean", nan):.1f} deg/s, V {m.get("turn_speed_mean", nan):.2f} '
+            f'({m.get("turn_roll_min", nan):.1f}..{m.get("turn_roll_max", nan):.1f}) deg, '
+            f'heading rate {m.get("turn_yaw_rate_mean", nan):.1f} deg/s, V {m.get("turn_speed_mean", nan):.2f} '
             f'm/s in 15-20 s | last second: roll max {m.get("end_roll_max_abs_last_s", nan):.1f} '
             f'deg, heading rate {m.get("end_yaw_rate_mean_last_s", nan):.1f} deg/s | min alt '
             f'{m["min_alt"]:.1f} m: {"recovers" if ok else "LOST"}')
