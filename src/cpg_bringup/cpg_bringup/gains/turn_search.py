@@ -208,13 +208,15 @@ def bank_line(changes: dict) -> str:
     ok = (m['t_end'] >= 29.99 and m['finite'] and m['min_alt'] > 0.0
           and m.get('end_roll_max_abs_last_s', 99.0) < 10.0
           and abs(m.get('end_yaw_rate_mean_last_s', 99.0)) < 10.0)
-    nan = float('nan')
-    return (f'{changes}: roll {m.get("turn_roll_mean", nan):.1f} '
-            f'({m.get("turn_roll_min", nan):.1f}..{m.get("turn_roll_max", nan):.1f}) deg, '
-            f'heading rate {m.get("turn_yaw_rate_mean", nan):.1f} deg/s, V {m.get("turn_speed_mean", nan):.2f} '
-            f'm/s in 15-20 s | last second: roll max {m.get("end_roll_max_abs_last_s", nan):.1f} '
-            f'deg, heading rate {m.get("end_yaw_rate_mean_last_s", nan):.1f} deg/s | min alt '
-            f'{m["min_alt"]:.1f} m: {"recovers" if ok else "LOST"}')
+    g = {k: m.get(k, float('nan')) for k in (
+        'turn_roll_mean', 'turn_roll_min', 'turn_roll_max', 'turn_yaw_rate_mean',
+        'turn_speed_mean', 'end_roll_max_abs_last_s', 'end_yaw_rate_mean_last_s')}
+    return (f'{changes}: roll {g["turn_roll_mean"]:.1f} ({g["turn_roll_min"]:.1f}..'
+            f'{g["turn_roll_max"]:.1f}) deg, heading rate {g["turn_yaw_rate_mean"]:.1f} deg/s, '
+            f'V {g["turn_speed_mean"]:.2f} m/s in 15-20 s | last second: roll max '
+            f'{g["end_roll_max_abs_last_s"]:.1f} deg, heading rate '
+            f'{g["end_yaw_rate_mean_last_s"]:.1f} deg/s | min alt {m["min_alt"]:.1f} m: '
+            f'{"recovers" if ok else "LOST"}')
 
 
 def main(argv=None):
