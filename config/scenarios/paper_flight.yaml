@@ -49,8 +49,8 @@ timeline:
   - {t: 13.6, ramp_s: 0.4, set: {roll_ref_deg: 38.31, asym_delta_deg: -6.2}}
   # In the bank, 0.25 deg less flap amplitude (less thrust: the turn flies slower)
   # and 1.2 deg more roll_ref: 41.5 deg and 58 deg/s in 15-20 s instead of 40.2 and
-  # 55 (turn_search: every neighbour within +-0.1 deg of amplitude and +-0.25 deg of
-  # roll_ref also recovers; 0.25 deg further spins in). The amplitude returns only
+  # 55 (turn_search bank: amp_flap 49.65-49.85 x roll_ref 39.25-39.75 all recover;
+  # 49.5 with 40, or 49.4 with 39.5, spin after 20 s). The amplitude returns only
   # from 25 s, after the recovery path (returned at 20 s the recovery spins in).
   - {t: 14.0, label: slower bank, ramp_s: 1.0, set: {amp_flap_deg: 49.75, roll_ref_deg: 39.5}}
   # The recovery (from 20 s): the same path back, 0.5 s a step.
