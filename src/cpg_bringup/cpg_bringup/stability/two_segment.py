@@ -229,6 +229,36 @@ def summarize(log, roll0_deg):
             'last5s_climb_m_s': float(np.polyfit(log.t[tail], alt[tail], 1)[0])}
 
 
+# Near-level jointed flight (Section V compares wingtips in close-to-level flight; the
+# stable orbits of the search climb ~2.5 m/s): less flap amplitude lowers the climb, and a
+# stiffer pitch loop (Eq. 19's K and the rate term) keeps the orbit stable there. Found by
+# scans of flap amplitude x Delta_0 x (K, K_q) at the chosen fold (docs/stability_beyond.md).
+NEAR_LEVEL = {'amp_flap_deg': 41.0, 'delta0_deg': -180.0, 'k_q': -0.15, 'k_theta': -3.5}
+
+
+def near_level_settings(frequency_hz: float, params_file=None):
+    n = NEAR_LEVEL
+    return base_settings(params_file, frequency_hz=frequency_hz,
+                         delta0=math.radians(n['delta0_deg']),
+                         amp_flap=math.radians(n['amp_flap_deg']), k_q=n['k_q'],
+                         k_theta=n['k_theta'])
+
+
+def stroke_paths(log, shoulder_body, seconds: float = 1.0) -> dict:
+    """Tip relative to the shoulder over the last `seconds`, down- vs upstroke (by the
+    sign of the tip's vertical velocity in the body frame): mean outward |y| [m] and mean
+    x [m] of each, and the upstroke's inboard shift (down minus up outward mean)."""
+    m = log.tip_t > log.tip_t[-1] - seconds
+    tip = log.tip_body[m, 0, :] - np.asarray(shoulder_body)
+    up = -tip[:, 2]                                  # FRD: z down
+    rising = np.gradient(up) > 0
+    out = np.abs(tip[:, 1])
+    d = {'outward_down_m': float(out[~rising].mean()), 'outward_up_m': float(out[rising].mean()),
+         'x_down_m': float(tip[~rising, 0].mean()), 'x_up_m': float(tip[rising, 0].mean())}
+    d['upstroke_inboard_m'] = d['outward_down_m'] - d['outward_up_m']
+    return d
+
+
 def grid(params_file=None, fold_amps=(10.0, 20.0, 30.0), fold_offsets=(-135.0, -90.0, -45.0),
          delta0s=(-225.0, -210.0, -195.0, -180.0, -165.0), freqs=(1 / 0.11, 1 / 0.10)):
     return [{'fold_amp_deg': a, 'fold_offset_deg': o, 'delta0_deg': d, 'frequency_hz': f,
@@ -311,10 +341,35 @@ def main(argv=None):
     print('flight from the vehicle.yaml launch state:', summary, flush=True)
     log.save_npz(str(out / 'two_segment_flight.npz'))
     from ..analysis.figures import wingtip
-    root = jointed_vehicle().vehicle.wing.root_offset_m
-    wingtip(log, out / 'two_segment_wingtip.png', shoulder_body=np.array(root),
+    root = np.array(jointed_vehicle().vehicle.wing.root_offset_m)
+    wingtip(log, out / 'two_segment_wingtip.png', shoulder_body=root,
             title=f"Two-segment wing, fold {2 * best['fold_amp_deg']:.0f} deg deep on the "
                   f"upstroke, radius {final['radius']:.3f}")
+    report['stroke_paths'] = stroke_paths(log, root)
+    print('tip paths, last second (5-deg kick):', report['stroke_paths'], flush=True)
+
+    # The same fold in near-level flight, with its multipliers, flights and Fig. 10.
+    sl = near_level_settings(best['frequency_hz'])
+    Pl = jointed_map(sl, best['fold_amp_deg'], best['fold_offset_deg'])
+    level = analyse(Pl)
+    report['near_level'] = {'settings': NEAR_LEVEL, 'orbit': level, 'flights_from_orbit': {}}
+    print(f"near-level {NEAR_LEVEL}: radius {level['radius']:.4f} |mu| "
+          f"{np.round(level.get('multipliers_abs', []), 4)}", flush=True)
+    if level['radius'] < 5.0:
+        zl = Pl.initial_guess()
+        for _ in range(150):
+            zl = symmetrize(Pl, Pl(zl))
+        for kick in (2.0, 5.0):
+            lg, summary = fly_from_orbit(Pl, zl, a.duration, kick)
+            report['near_level']['flights_from_orbit'][str(kick)] = summary
+            print(f'near-level {a.duration:.0f}-s flight, roll kick {kick} deg:', summary,
+                  flush=True)
+        report['near_level']['stroke_paths'] = stroke_paths(lg, root)
+        print('near-level tip paths, last second (5-deg kick):',
+              report['near_level']['stroke_paths'], flush=True)
+        wingtip(lg, out / 'two_segment_wingtip_level.png', shoulder_body=root,
+                title=f"Two-segment wing in near-level flight (climb "
+                      f"{summary['last5s_climb_m_s']:.2f} m/s), radius {level['radius']:.3f}")
     tip = log.tip_body[log.t > log.t[-1] - 3 * 0.11, 0, :]
     report['tip_span_range_m'] = [float(np.abs(tip[:, 1]).min()), float(np.abs(tip[:, 1]).max())]
     (out / 'two_segment.json').write_text(json.dumps(report, indent=1, default=float))
