@@ -26,7 +26,9 @@ the radius, as gains.floquet_design.design), and the result is flown 30 s
 in-process from its orbit with a roll kick of 2, 5 and 10 deg (ground at 50 m
 below, roll bound) and from vehicle.yaml's launch state; the wingtip path of the
 5-deg flight is drawn (Fig. 10). The stable point kept is the one with the
-deepest fold (largest rho_f) among those with radius < 1.
+deepest fold (largest rho_f) among those with radius < 1. The same fold is then
+flown near level (NEAR_LEVEL: less flap amplitude, a stiffer Eq. 19 loop): its
+multipliers, 30-s flights with roll kicks, Fig. 10 (two_segment_wingtip_level.png).
 
 Run:  python -m cpg_bringup.stability.two_segment --out DIR [--workers 2] [--maxfev 40]
 """
