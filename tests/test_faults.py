@@ -11,8 +11,9 @@ time. What is injected and what must happen (docs/faults.md has the figures):
 * the controller killed: the CPG reports the timeout, holds its last parameters, and the
   commands (and the flight) go on;
 * malformed joint_commands (NaN, inf, wrong lengths, unknown, missing and duplicate names,
-  stamps going backwards, a stamp 1000 s ahead): every one refused and counted by reason on /diagnostics, and
-  the flight identical to a clean one, bit for bit; the same at 10x the CPG's rate;
+  stamps going backwards, a stamp 1000 s ahead): every one refused and counted by reason
+  on /diagnostics, and the flight identical to a clean one, bit for bit; the same at 10x
+  the CPG's rate;
 * invalid parameter sets sent to every node through /<node>/set_parameters: each refused
   with a reason, the value unchanged.
 
@@ -392,8 +393,8 @@ def test_malformed_commands_are_refused_counted_and_the_flight_unchanged(tmp_pat
 def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
     """Malformed commands at 10x the CPG's rate, with the default timeouts: every one is
     taken, refused and counted, and the flight is the one without them, bit for bit (the
-    simulator drains its reader on each callback, so the flood cannot evict the CPG's
-    commands from the keep-last history)."""
+    simulator drains its keep-all reader on each callback: the flood neither evicts the
+    CPG's commands nor holds them back)."""
     clean, _, _ = clean_flight
     flooded, status, figures = fly(tmp_path, 186, 10.0, patient=False)
     kv, sent = status[1], figures['sent']

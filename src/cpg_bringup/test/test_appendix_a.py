@@ -105,6 +105,7 @@ class _Settings:
     bias_flap, bias_pitch, bias_lead_lag = 0.0, 0.0, math.radians(-5.0)
     delta_nominal, delta0 = math.radians(90.0), math.radians(-195.0)
     k_theta, k_q, delta32_limit = -3.0, -0.1, math.radians(90.0)
+    theta_ref = 0.0
 
 
 @pytest.fixture(scope='module')
@@ -155,3 +156,6 @@ def test_exo_phase_of_cpg_maps_the_hopf_state_to_the_flap_sine():
         rho = 0.87
         ph = A.exo_phase_of_cpg([rho * math.cos(s), rho * math.sin(s)])
         assert rho * math.sin(ph) == pytest.approx(rho * math.cos(s), abs=1e-12)
+        # and moving the same way: the Hopf state turns with ds/dt = +omega, so the flap's
+        # rate -rho omega sin(s) must be A omega cos(ph) (a mirrored phase fails here)
+        assert math.cos(ph) == pytest.approx(-math.sin(s), abs=1e-12)

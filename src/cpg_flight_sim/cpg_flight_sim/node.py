@@ -11,8 +11,9 @@ Topics (relative names):
   simulated time they apply from. Refused whole (counted on /diagnostics by reason):
   missing or unknown or duplicate names, position/velocity lengths not matching the
   names, NaN/inf, stamps going backwards, stamps more than ``max_command_lead_s`` ahead
-  (of the simulated time; in realtime pacing, of the system clock too). Angles beyond the joint limits are clamped
-  (as a saturating servo) and counted. An empty velocity array means zero velocity.
+  (of the simulated time, or in realtime pacing of the system clock where nearer, and of
+  the newest accepted stamp). Angles beyond the joint limits are clamped (as a saturating
+  servo) and counted. An empty velocity array means zero velocity.
 * pub ``odom`` (nav_msgs/Odometry): pose of ``base_link`` (FLU) in ``odom`` (ENU), twist
   in ``base_link`` (FLU). ``imu`` (sensor_msgs/Imu, frame ``base_link``): orientation,
   body rate, specific force (reads +9.81 m/s^2 up at rest). ``aero_wrench``
@@ -119,7 +120,8 @@ def ns_to_stamp(ns: int) -> TimeMsg:
 
 
 def ros_to_state(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
-    """Inverse of :func:`frames.state_to_enu_flu` (for tests and consumers that want NED/FRD back)."""
+    """Inverse of :func:`frames.state_to_enu_flu` (for tests and consumers that want
+    NED/FRD back)."""
     x = np.empty(13)
     x[0:3] = frames.enu_to_ned(p_enu)
     x[3:6] = frames.flu_to_frd(v_flu)
@@ -145,8 +147,9 @@ class FlightSimNode(Node):
         self._declare()
         self._counts = {k: 0 for k in ('accepted', 'missing_name', 'unknown_name',
                                        'duplicate_name', 'length_mismatch', 'non_finite',
-                                       'stamp_backwards', 'stamp_ahead', 'clamped_angles', 'watchdog_trips',
-                                       'lockstep_timeouts', 'realtime_overruns')}
+                                       'stamp_backwards', 'stamp_ahead', 'clamped_angles',
+                                       'watchdog_trips', 'lockstep_timeouts',
+                                       'realtime_overruns')}
         self._sim: Optional[Simulator] = None
         self._vehicle: Optional[VehicleConfig] = None
         self._apply_all()
@@ -182,7 +185,6 @@ class FlightSimNode(Node):
         # (2 ms measured 2.9 ms, docs/faults.md); lockstep only reports waits on it.
         self._tick_s = REALTIME_TICK_S if self.pacing == 'realtime' else 0.002
         self._tick_timer = self.create_timer(self._tick_s, self._on_tick, clock=self._wall)
-        self._ages = deque(maxlen=256)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._on_post_set)
         self.get_logger().info(
@@ -239,9 +241,11 @@ class FlightSimNode(Node):
             'realtime watchdog: commands older than this (wall) put the wings in the safe '
             'state [s]', 0.001, 60.0))
         d('max_command_lead_s', 1.0, _float_desc(
-            'a command stamped more than this ahead of both the simulated time and the '
-            'system clock is refused (stamp_ahead): one such stamp, accepted, would make '
-            'every real command after it "stamped backwards" [s]', 0.001, 3600.0))
+            'a command stamped more than this ahead of its time reference and of the '
+            'newest accepted stamp is refused (stamp_ahead): one such stamp, accepted, '
+            'would make every real command after it "stamped backwards". Reference: the '
+            'simulated time; in realtime pacing, whichever of it and the system clock is '
+            'nearer the stamp [s]', 0.05, 3600.0))
         d('safe_joint_positions_deg', [0.0] * 6, _desc(
             'safe wing state (6 or 8 joint angles, architecture order) [deg]: watchdog '
             'target and the command before the first one'))
@@ -409,6 +413,7 @@ class FlightSimNode(Node):
         self._last_heartbeat = time.monotonic()
         self._event_logged = False
         self._wall0 = None              # realtime: set at the first tick (grid on the ticks)
+        self._ages = deque(maxlen=256)
         self._k_wall0 = 0
         self._last_cmd_wall = None
         self._watchdog = False
@@ -426,10 +431,9 @@ class FlightSimNode(Node):
     def _on_command(self, msg: JointState):
         # Drain what else is queued before returning to the executor. The executor costs
         # ~0.1-0.2 ms per callback, so a single-threaded Python node taking one message
-        # per callback falls behind a flood of ~5 k/s, and the keep-last reader history
-        # then evicts the oldest samples whoever sent them, the CPG's valid commands
-        # among them (docs/faults.md). A take costs ~10 us: draining keeps the history
-        # short at any rate a publisher can reach on this machine.
+        # per callback falls behind a flood of ~5 k/s; its reader's history then fills
+        # (a keep-last one evicted the CPG's valid commands with the flood; keep-all
+        # refuses and has them resent, docs/faults.md). A take and check cost ~20 us.
         self._take_command(msg)
         for _ in range(self._DRAIN_MAX):
             queued = self._take_queued_command()
@@ -457,9 +461,11 @@ class FlightSimNode(Node):
             if self.pacing == 'realtime':
                 self._cmds.clear()
                 self._cmds.append(cmd)
-                # Age on arrival against the system clock: meaningful for a producer that
-                # stamps on it (a CPG on the wall clock), the HIL case.
-                self._ages.append(time.time_ns() - cmd.stamp_ns)
+                # Age on arrival against the system clock, for a producer that stamps on
+                # it (a CPG on the wall clock, the HIL case); sim-time stamps are skipped.
+                age = time.time_ns() - cmd.stamp_ns
+                if abs(age) < 60_000_000_000:
+                    self._ages.append(age)
             elif self._cmds and self._cmds[-1].stamp_ns == cmd.stamp_ns:
                 self._cmds[-1] = cmd              # same stamp: the newer one wins
             else:
@@ -498,12 +504,19 @@ class FlightSimNode(Node):
             self._counts['stamp_backwards'] += 1
             return None
         # Commands are stamped in simulated time (lockstep, or a CPG on /clock) or, in
-        # realtime pacing only, on the system clock (a CPG on the wall clock): ahead of
-        # those by more than the lead, a stamp is wrong (and would lock every later
-        # command out as "stamped backwards").
-        lead = self._max_lead_ns
-        if stamp > self._sim.k * self._h_ns + lead and (
-                self.pacing == 'lockstep' or stamp > time.time_ns() + lead):
+        # realtime pacing only, on the system clock (a CPG on the wall clock). A stamp
+        # further than the lead ahead of that reference and of the newest accepted stamp
+        # is wrong (and would lock every later command out as "stamped backwards"); the
+        # newest stamp keeps a producer that runs ahead steadily (a CPG on the wall clock
+        # rate while lockstep lags) from being cut off.
+        ref = self._sim.k * self._h_ns
+        if self.pacing == 'realtime':
+            wall = time.time_ns()
+            if abs(stamp - wall) < abs(stamp - ref):
+                ref = wall
+        if self._last_stamp_ns is not None:
+            ref = max(ref, self._last_stamp_ns)
+        if stamp > ref + self._max_lead_ns:
             self._counts['stamp_ahead'] += 1
             return None
         clamped = np.clip(pos, self._lo, self._hi)
@@ -658,13 +671,14 @@ class FlightSimNode(Node):
     def _run_realtime(self, now, force=False):
         sim = self._sim
         if self._wall0 is None:
-            # The step grid on the tick timer's phase: a boundary 50 us before this tick,
-            # so each tick finds the step that just became due (not up to a tick later).
-            self._k_wall0, self._wall0 = sim.k, now - 5e-5
+            # The step grid on the tick timer's phase: a boundary 50 us before this tick
+            # was due (it runs late, never early), so each tick finds the step that just
+            # became due (not up to a tick later).
+            self._k_wall0, self._wall0 = sim.k, self._tick_due(now) - 5e-5
         target = self._k_wall0 + int((now - self._wall0) * self._rtf / (self._h_ns * 1e-9))
         if target - sim.k > 10 * self._max_steps:   # too far behind: skip ahead in time base
             self._counts['realtime_overruns'] += 1
-            self._k_wall0, self._wall0 = sim.k, now - 5e-5
+            self._k_wall0, self._wall0 = sim.k, self._tick_due(now) - 5e-5
             target = sim.k
         stale = (self._last_cmd_wall is None or now - self._last_cmd_wall > self._cmd_timeout)
         if stale and not self._watchdog and self.pacing == 'realtime' \
@@ -696,6 +710,13 @@ class FlightSimNode(Node):
                 return
         if not sim.terminated:
             self._publish_due(sim.k)
+
+    def _tick_due(self, now: float) -> float:
+        """When the tick that runs now was due (monotonic s); `now` outside a tick."""
+        until = self._tick_timer.time_until_next_call()
+        if until is None:
+            return now
+        return min(now, now + until * 1e-9 - self._tick_s)
 
     def _update_rtf(self, now):
         dt = now - self._stats_wall

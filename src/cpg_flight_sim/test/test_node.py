@@ -266,3 +266,26 @@ def test_two_segment_vehicle_takes_the_fold_joints(harness, tmp_path):
     assert c['missing_name'] == 1 and c['accepted'] == 1
     jp, _ = h.node.simulator.joints()
     assert jp[6] == pytest.approx(0.3 + 1e-3) and jp[7] == pytest.approx(0.3 + 1e-3)
+
+
+def test_stamp_ahead_is_measured_from_the_nearer_clock_and_the_newest_stamp(harness):
+    """Realtime pacing with sim-time stamps (a CPG on /clock): one stamped 1000 s ahead is
+    refused (ahead of the simulated time, however far behind the system clock it is);
+    wall-clock stamps are taken; a producer whose stamps run ahead in steps smaller than
+    the lead is never cut off."""
+    h = harness(pacing='realtime', initial_position_ned_m=[0.0, 0.0, -10000.0],
+                hold_attitude=True)
+    h.wait_matched()
+    p, v = flap(0.0)
+    for stamp in (0, 10**12, 1_000_000, time.time_ns(), time.time_ns() + 2 * 10**9):
+        h.pub.publish(joint_msg(stamp, p, v))
+    assert h.spin(5.0, lambda: h.node.counts()['accepted'] + h.node.counts()['stamp_ahead']
+                  == 5)
+    c = h.node.counts()
+    assert c['stamp_ahead'] == 2 and c['accepted'] == 3
+    h2 = harness()                                      # lockstep
+    h2.wait_matched()
+    for k in range(5):
+        h2.pub.publish(joint_msg(k * 600_000_000, p, v))   # 0.6 s apart: 2.4 s ahead at last
+    assert h2.spin(5.0, lambda: h2.node.counts()['accepted'] == 5)
+    assert h2.node.counts()['stamp_ahead'] == 0

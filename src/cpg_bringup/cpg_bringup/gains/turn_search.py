@@ -98,14 +98,18 @@ def sweep(name: str, values, beats=60, log=print, also=None):
     P, base, path = turn_path(log=lambda s: None)
     x = path[-1][1]
     z = x[:P.size]
-    fixed = dict(roll_ref=float(x[-2]), asym_delta=float(x[-1]), **(also or {}))
+    fixed = dict(dict(roll_ref=float(x[-2]), asym_delta=float(x[-1])), **(also or {}))
     log(f'40-deg orbit: roll_ref {math.degrees(fixed["roll_ref"]):.2f} deg, asym_delta '
         f'{math.degrees(fixed["asym_delta"]):.2f} deg')
     for v in values:
         key = name[:-4] if name.endswith('_deg') else name
         P.settings = base.replace(**dict(fixed, **{key: math.radians(v) if name.endswith(
             '_deg') else float(v)}))
-        per_map = set_map_period(P, P.settings.frequency_hz)
+        try:
+            per_map = set_map_period(P, P.settings.frequency_hz)
+        except ValueError as exc:
+            log(f'{name} {v}: skipped ({exc})')
+            continue
         out = settle(P, z, max(1, beats // per_map))
         if out is None:
             log(f'{name} {v}: orbit lost')
@@ -141,6 +145,11 @@ def orbits(name: str, values, settle_beats=0, also=None, log=print):
         key, val = _value(name, v)
         P.settings = base.replace(**dict(fixed, **{key: val}))
         try:
+            set_map_period(P, P.settings.frequency_hz)   # a frequency changes the beat
+        except ValueError as exc:
+            log(f'{name} {v}: skipped ({exc})')
+            continue
+        try:
             o = find_periodic_orbit(P, z, P.default_eps(), tol=1e-7, max_iter=20,
                                     settle=settle_beats)
         except FloatingPointError:
@@ -160,6 +169,9 @@ def speed_continuation(name: str, speeds, climb=0.02, log=print):
     x0 = path[-1][1]
     n = P.size
     key = name[:-4] if name.endswith('_deg') else name
+    if key == 'frequency_hz':
+        raise ValueError('speed: the frequency cannot be an unknown here (the map spans '
+                         'whole control ticks); use orbit frequency_hz ... instead')
     unknowns = ('roll_ref', 'asym_delta', key)
     x = np.concatenate([x0, [getattr(base, key)]])
     for V in speeds:

@@ -30,7 +30,9 @@ Eq. (5), (9) and (26) and with the full model:
 where alpha_s = alpha + Theta_s is the angle of attack of the stroke plane
 (Theta_s = 0 in the appendix as printed).
 
-Extensions toward the full vehicle, each off by default (the appendix as printed):
+Extensions toward the full vehicle, each off by default (the defaults keep the two span
+stations below, R/sqrt(3) for the flow and 0.64 R for the arm; r_alpha_m = None puts
+both at r_cp as the appendix prints):
 * stroke_plane_angle_rad Theta_s: the stroke frame pitched nose-up from the body
   (Table 1: 20 deg). The flow enters at alpha + Theta_s; Eq. (29)'s forces and
   Eq. (31)'s arm are rotated by T_bs = Rot_y(Theta_s).
@@ -97,6 +99,7 @@ class AppendixAParams:
     delta0: float = math.radians(-90.0)     # Delta at theta = q = 0 (Delta_21 + Delta_0)
     k_theta: float = 0.0                    # Eq. (32): Delta = delta0 - K theta - K_q q
     k_q: float = 0.0
+    theta_ref: float = 0.0                  # zero point of the pitch feedback [rad]
     delta_limit: float = math.inf           # |K theta + K_q q| saturation [rad]
     exo_phase: float = 0.0                  # w t of the exosystem at t = 0 [rad]
     stroke_plane_angle_rad: float = 0.0     # Theta_s (extension; 0 in Appendix A)
@@ -133,7 +136,8 @@ class AppendixAParams:
         the controller settings (cpg_controller ControllerSettings) at frequency_hz.
 
         Same mass, I_yy, air density, wing geometry and root offset as the full model;
-        Delta = Delta_21 + Delta_0 - K theta - K_q q (Eq. 19 with Delta_21 = 90 deg).
+        Delta = Delta_21 + Delta_0 - K (theta - theta_ref) - K_q q (Eq. 19, Delta_21 =
+        90 deg).
         extended: also the full vehicle's Theta_s, c_m0, rotational lift and pitch
         damping (False: Appendix A as printed, with the sign erratum fixed)."""
         w, a = vehicle.wing, vehicle.aero
@@ -146,7 +150,8 @@ class AppendixAParams:
             amp_pitch=settings.amp_pitch, bias_flap=settings.bias_flap,
             bias_lead_lag=settings.bias_lead_lag, bias_pitch=settings.bias_pitch,
             frequency_hz=frequency_hz, delta0=settings.delta_nominal + settings.delta0,
-            k_theta=settings.k_theta, k_q=settings.k_q, delta_limit=settings.delta32_limit,
+            k_theta=settings.k_theta, k_q=settings.k_q, theta_ref=settings.theta_ref,
+            delta_limit=settings.delta32_limit,
             x0_hat=a.x0_hat)
         if extended:
             base.update(stroke_plane_angle_rad=w.stroke_plane_angle_rad, c_m0=a.c_m0,
@@ -174,9 +179,10 @@ def wing_motion(t: float, delta: float, p: AppendixAParams):
 
 
 def lead_lag_phase(theta: float, q: float, p: AppendixAParams) -> float:
-    """Eq. (32) as the full model's Eq. (19): Delta = delta0 - sat(K theta + K_q q) [rad]."""
-    return p.delta0 + float(np.clip(-p.k_theta * theta - p.k_q * q, -p.delta_limit,
-                                    p.delta_limit))
+    """Eq. (32) as the full model's Eq. (19):
+    Delta = delta0 - sat(K (theta - theta_ref) + K_q q) [rad]."""
+    return p.delta0 + float(np.clip(-p.k_theta * (theta - p.theta_ref) - p.k_q * q,
+                                    -p.delta_limit, p.delta_limit))
 
 
 def forces(V: float, alpha: float, q: float, motion, p: AppendixAParams):

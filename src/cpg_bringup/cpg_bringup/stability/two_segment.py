@@ -239,6 +239,8 @@ NEAR_LEVEL = {'amp_flap_deg': 41.0, 'delta0_deg': -180.0, 'k_q': -0.15, 'k_theta
 
 
 def near_level_settings(frequency_hz: float, params_file=None):
+    """The straight flight's settings (config lateral gains, not the jointed wing's
+    re-designed ones: the radius did not move with them) with NEAR_LEVEL applied."""
     n = NEAR_LEVEL
     return base_settings(params_file, frequency_hz=frequency_hz,
                          delta0=math.radians(n['delta0_deg']),
