@@ -444,6 +444,37 @@ def check_run(point: TrimPoint, base: ControllerSettings | None = None, beats: i
                 message='ok')
 
 
+def fig7_trend(points):
+    """The speed range over which Fig. 7's trends hold between neighbouring converged
+    trims (faster: higher frequency and lower Delta_0): (v_lo, v_hi) of the longest such
+    run of consecutive speeds, or None when no pair of neighbours shows both."""
+    pts = sorted((p for p in points if p.converged), key=lambda p: p.speed_m_s)
+    best, start = None, 0
+    for i in range(1, len(pts) + 1):
+        ok = i < len(pts) and pts[i].frequency_hz > pts[i - 1].frequency_hz \
+            and pts[i].delta0_deg < pts[i - 1].delta0_deg
+        if not ok:
+            if i - 1 > start and (best is None or
+                                  i - 1 - start > best[1] - best[0]):
+                best = (start, i - 1)
+            start = i
+    return None if best is None else (pts[best[0]].speed_m_s, pts[best[1]].speed_m_s)
+
+
+def trend_line(points) -> str:
+    rng = fig7_trend(points)
+    conv = sorted(p.speed_m_s for p in points if p.converged)
+    if rng is None:
+        return "Fig. 7's trends (faster: higher frequency, lower Delta_0): not seen"
+    lo, hi = rng
+    line = (f"Fig. 7's trends (faster: higher frequency, lower Delta_0) hold from {lo:g} to "
+            f'{hi:g} m/s')
+    if conv and conv[0] < lo:
+        line += (f'; below {lo:g} m/s they reverse (slow flight needs more flapping again: '
+                 'the back side of the power curve, docs/trim.md)')
+    return line
+
+
 def format_table(points) -> str:
     head = (f'{"V m/s":>6} {"f Hz":>8} {"D0 deg":>9} {"pitch deg":>9} {"climb res":>10} '
             f'{"speed res":>10} {"orbit res":>9} {"conv":>4} {"|mu|max":>8}  note')
@@ -512,6 +543,7 @@ def main(argv=None) -> int:
                 print(f'check V {p.speed_m_s:.2f}: main-loop timing, 10 beats: climb '
                       f'{c["climb_m_s"]:+.4f} m/s, speed {c["speed_m_s"]:.4f} m/s', flush=True)
     print(format_table(points))
+    print(trend_line(points))
     data = dict(k_theta=base.k_theta, k_q=base.k_q, guess=list(args.guess),
                 wall_s=time.monotonic() - t0, points=[p.as_dict() for p in points],
                 checks=checks)
