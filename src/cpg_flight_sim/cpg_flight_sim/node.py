@@ -544,8 +544,17 @@ class FlightSimNode(Node):
             self._sim.set_command(self._safe, np.zeros(8), stamp=0.0)
             self._applied = 'safe'
             return
-        self._sim.set_command(cmd.pos, cmd.vel, stamp=cmd.stamp_ns * 1e-9)
+        self._sim.set_command(cmd.pos, cmd.vel, stamp=self._stamp_s(cmd.stamp_ns))
         self._applied = cmd
+
+    def _stamp_s(self, stamp_ns: int) -> float:
+        """A stamp in seconds as the simulator counts its own time (k h): a stamp on the
+        step grid becomes exactly the float of that step's time, so the velocity
+        extrapolation from it (t - stamp) is exactly 0 there, as in the in-process loop;
+        stamp_ns * 1e-9 rounds differently and made the two flights drift apart from
+        1e-16 (1e-6 by 30 s)."""
+        k, rest = divmod(stamp_ns, self._h_ns)
+        return k * self._sim.h + rest * 1e-9
 
     def _parse_required_subscribers(self, entries):
         """[(publisher, n)] from 'topic=N' entries; a clear error names a bad entry."""
@@ -702,7 +711,7 @@ class FlightSimNode(Node):
                     # a stamp far from the simulator's time: apply from now, no extrapolation
                     stamp = cmd.stamp_ns if abs(cmd.stamp_ns - t_ns) <= self._cmd_timeout * 1e9 \
                         else t_ns
-                    sim.set_command(cmd.pos, cmd.vel, stamp=stamp * 1e-9)
+                    sim.set_command(cmd.pos, cmd.vel, stamp=self._stamp_s(stamp))
                     self._applied = cmd
             n = min(target - k, self._steps_to_next_publish(k), self._max_steps)
             if sim.advance(n) is not None:
