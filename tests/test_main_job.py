@@ -63,7 +63,12 @@ def test_ros_flight_equals_the_in_process_flight(run_dir):
     cmp = summary['ros_vs_in_process']
     assert cmp['samples'] == 151                     # every 10 ms odometry of 1.5 s
     assert cmp['t_span_s'] == [0.0, 1.5]
-    assert cmp['max_abs_state_deviation'] < 1e-6
+    # Position, velocity and rates agree bit for bit (both paths stamp and extrapolate
+    # the commands identically); the Euler angles only by the rounding of the
+    # quaternion they are read from (measured 4.4e-16).
+    assert cmp['max_abs_position_ned'] == 0.0 and cmp['max_abs_velocity_body'] == 0.0
+    assert cmp['max_abs_rates_body'] == 0.0
+    assert cmp['max_abs_state_deviation'] < 1e-13
     assert 'largest state deviation' in stdout
 
 
