@@ -133,6 +133,9 @@ class ClosedLoop:
         command = self.controller.update(self.vehicle_state())
         self.last_command = command
         self.cpg.set_parameters(command_to_cpg_parameters(command, self._cpg_base))
+        # The synchronization errors as the CPG node publishes them (cpg_state): the state
+        # at the tick, with the parameters that take effect there.
+        self.sync_at_tick = (self.cpg.t, self.cpg.sync_errors())
         n = self._cpg_per_tick
         cmd_t = np.empty(n)
         pos = np.empty((n, len(self._to_sim)))
@@ -206,8 +209,9 @@ class _Recorder:
         self.asym.append(0.5 * (o[('left_pitch', 'left_flap')] - o[('right_pitch', 'right_flap')]))
         a = c.amplitudes_rad
         self.dll.append(0.5 * (a['right_lead_lag'] - a['left_lead_lag']))
-        self.sync.append(loop.cpg.sync_errors())
-        self.st.append(loop.cpg.t)
+        st, sync = loop.sync_at_tick
+        self.sync.append(sync)
+        self.st.append(st)
         if self.record_joints:
             self.jt.append(cmd[0])
             self.jp.append(cmd[1])
