@@ -69,6 +69,7 @@ def test_ros_flight_equals_the_in_process_flight(run_dir):
     assert cmp['max_abs_position_ned'] == 0.0 and cmp['max_abs_velocity_body'] == 0.0
     assert cmp['max_abs_rates_body'] == 0.0
     assert cmp['max_abs_state_deviation'] < 1e-13
+    assert cmp['sync_samples'] >= 150 and cmp['max_abs_sync_errors'] == 0.0   # cpg_state
     assert 'largest state deviation' in stdout
 
 

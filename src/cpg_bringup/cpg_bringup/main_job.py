@@ -268,6 +268,15 @@ def compare(ros_log, proc_log) -> dict:
             d = (d + np.pi) % (2 * np.pi) - np.pi
         out[f'max_abs_{name}'] = float(np.max(np.abs(d)))
     out['max_abs_state_deviation'] = max(v for k, v in out.items() if k.startswith('max_abs'))
+    # The CPG's synchronization errors (cpg_state) at common stamps, a second output of
+    # the same loop [rad].
+    ts_ros, ts_proc = np.round(ros_log.cpg_t, 6), np.round(proc_log.cpg_t, 6)
+    cs, j_ros, j_proc = np.intersect1d(ts_ros, ts_proc, return_indices=True)
+    if len(cs) and ros_log.sync_errors.size and proc_log.sync_errors.size \
+            and tuple(ros_log.sync_edges) == tuple(proc_log.sync_edges):
+        out['sync_samples'] = int(len(cs))
+        out['max_abs_sync_errors'] = float(np.max(np.abs(
+            ros_log.sync_errors[j_ros] - proc_log.sync_errors[j_proc])))
     return out
 
 
@@ -474,6 +483,10 @@ def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
                      f"{c.get('max_abs_state_deviation', float('nan')):.3g} over "
                      f"{c.get('samples', 0)} samples (in-process real-time factor "
                      f"{summary['in_process_rtf']:.1f})")
+        if 'max_abs_sync_errors' in c:
+            lines.append(f"in-process vs ROS: largest synchronization-error difference "
+                         f"{c['max_abs_sync_errors']:.3g} rad over {c['sync_samples']} "
+                         'cpg_state samples')
     counts = summary.get('topic_counts') or {}
     if counts:
         lines.append('topic                 sent  recorded  lost')
