@@ -146,14 +146,18 @@ def physics_lateness(tips, h_s: float, rtf: float) -> np.ndarray:
     return offset - np.min(offset)
 
 
-def effect_latencies(cmds, tips, bias_rad: float, hold: int = 3) -> tuple:
+def effect_latencies(cmds, tips, bias_rad: float, hold: int = 3, since: str = 'stamp'
+                     ) -> tuple:
     """(latencies [s], changes seen): per bias change, the receive time of the first
-    wingtips message showing it minus the stamp of the first command carrying it (the CPG
-    on the wall clock: its stamp is when it computed that step, the earliest it can be
-    published). A state counts once `hold` samples in a row show it."""
+    wingtips message showing it minus, with since='stamp', the stamp of the first command
+    carrying it (the CPG on the wall clock: its stamp is the step's scheduled time, the
+    earliest it can be published), or with since='wire', the time this process received
+    that command (the simulator's share as one subscriber on the bus sees it: the CPG's
+    own lateness left out). A state counts once `hold` samples in a row show it."""
     if len(cmds) < hold or len(tips) < hold:
         return np.array([]), 0
     c_t = np.array([s for _, s, _ in cmds])          # the command's time (its stamp)
+    c_recv = np.array([r for r, _, _ in cmds])
     c_on = np.array([d for _, _, d in cmds]) > 0.5 * bias_rad
     w_t = np.array([t for t, _, _ in tips])
     asym = np.array([a for _, _, a in tips])
@@ -163,7 +167,7 @@ def effect_latencies(cmds, tips, bias_rad: float, hold: int = 3) -> tuple:
                if np.all(c_on[i:i + hold] == c_on[i])]
     out = []
     for i in changes:
-        t_c, new = c_t[i], c_on[i]
+        t_c, new = (c_t[i] if since == 'stamp' else c_recv[i]), c_on[i]
         first = int(np.searchsorted(w_t, t_c))
         for j in range(first, len(w_t) - hold):
             if w_t[j] > t_c + 0.5:
@@ -227,7 +231,12 @@ def main(argv=None) -> int:
           f"ms) {result['deadline_misses']} = {100 * result['miss_fraction']:.3f} % of the "
           f"samples")
     print(f"command-to-effect [ms] over {eff['n']} of {result['toggles']} changes: "
-          f"p50 {f(eff['p50'])}  p99 {f(eff['p99'])}  max {f(eff['max'])}")
+          f"p50 {f(eff['p50'])}  p99 {f(eff['p99'])}  max {f(eff['max'])} (from the "
+          "command's stamp)")
+    wire = result['wire_to_effect_ms']
+    print(f"  of which the simulator's share, from the command on the wire (received here) "
+          f"to its effect received here: p50 {f(wire['p50'])}  p99 {f(wire['p99'])}  max "
+          f"{f(wire['max'])}")
     print(f"simulator: commands arrive {result['sim_command_age_ms_p50']} ms (p50), "
           f"{result['sim_command_age_ms_p99']} ms (p99) after their stamp (its last 256)")
     print(f"simulator: measured real-time factor {result['sim_rtf_measured']}, "
@@ -301,6 +310,7 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
     stamps = np.array([s for _, s, _ in tips], dtype=np.int64)
     expected = int((stamps[-1] - stamps[0]) // 1_000_000) + 1 if len(stamps) else 0
     latencies, toggles = effect_latencies(cmds, tips, bias)
+    wire, _ = effect_latencies(cmds, tips, bias, since='wire')
     transport = np.array([r - st for r, st, _ in cmds])    # CPG stamp -> this subscriber
     return {
         'bench': 'hil_bench', 'seconds': t1 - t0, 'physics_hz': 1000.0,
@@ -315,6 +325,8 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
         'effect_latency_ms': {k: (v * 1e3 if isinstance(v, float) else v)
                               for k, v in _percentiles(latencies).items()},
         'toggles': toggles,
+        'wire_to_effect_ms': {k: (v * 1e3 if isinstance(v, float) else v)
+                              for k, v in _percentiles(wire).items()},
         'command_stamp_to_probe_ms': {k: (v * 1e3 if isinstance(v, float) else v)
                                       for k, v in _percentiles(transport).items()},
         'sim_rtf_measured': sim_diag.get('real_time_factor_measured'),

@@ -1,0 +1,33 @@
+"""hil_bench's latency arithmetic on synthetic samples (the bench itself runs in
+tests/test_faults.py::test_hil_bench_runs_and_prints_one_json_line)."""
+import math
+
+import numpy as np
+import pytest
+
+from cpg_bringup.hil_bench import effect_latencies
+
+
+def test_effect_latency_from_the_stamp_and_from_the_wire():
+    """Commands every 5 ms, received 0.8 ms after their stamp; the bias switches on at the
+    command stamped 0.100 s and off at 0.200 s; the wingtips (1 kHz, received 0.3 ms after
+    their step) show it from the first step after the command arrived + 1 ms."""
+    bias = math.radians(10.0)
+    cmds, tips = [], []
+    for k in range(0, 60):
+        stamp = 0.005 * k
+        on = 0.1 <= stamp < 0.2
+        cmds.append((stamp + 0.0008, stamp, bias if on else 0.0))
+    for k in range(300):
+        t = 0.001 * k
+        # effect: a command's bias shows from the first step at least 1 ms after its arrival
+        on = (0.1 + 0.0008 + 0.001) <= t < (0.2 + 0.0008 + 0.001)
+        tips.append((t + 0.0003, k * 1_000_000, 0.05 if on else 0.0))
+    lat, n = effect_latencies(cmds, tips, bias)
+    wire, _ = effect_latencies(cmds, tips, bias, since='wire')
+    assert n == 2 and lat.size == 2 and wire.size == 2
+    # first step with t >= 0.1018 is 0.102, received at 0.1023: 2.3 ms after the stamp,
+    # 1.5 ms after the command was received
+    assert lat == pytest.approx([0.0023, 0.0023], abs=1e-9)
+    assert wire == pytest.approx([0.0015, 0.0015], abs=1e-9)
+    assert np.all(wire < lat)
