@@ -11,14 +11,12 @@ import pathlib
 import threading
 import time
 
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from cpg_bringup.launcher import NodeSpec
+from cpg_bringup.private_node import PrivateNode
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
@@ -78,33 +76,17 @@ def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-class Probe:
+class Probe(PrivateNode):
     """A node in a context of its own (domain `domain`), spun by a background thread.
 
     `listen(topic, type, qos)` returns a list that fills with (receive monotonic time, msg).
     """
 
     def __init__(self, domain: int, name: str = 'fault_probe'):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.context, enable_rosout=False,
-                                      start_parameter_services=False)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__(name, domain)
         self.lock = threading.Lock()
         self._subscriptions = {}
-        self._running = True
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while self._running:
-            try:
-                self.executor.spin_once(timeout_sec=0.02)
-            except Exception:  # noqa: BLE001 - shutting down
-                if not self._running:
-                    return
-                raise
+        self.spin_in_background(0.02)
 
     def listen(self, topic, msg_type, qos=RELIABLE) -> list:
         box = []
@@ -157,12 +139,6 @@ class Probe:
         res = self._result(client.get_parameters(names), timeout)
         return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
-    def close(self):
-        self._running = False
-        self._thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def statuses(diag_box, name_part: str) -> list:

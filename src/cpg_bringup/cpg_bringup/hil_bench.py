@@ -49,6 +49,7 @@ import time
 import numpy as np
 
 from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executable
+from .private_node import PrivateNode
 
 
 def _percentiles(x) -> dict:
@@ -59,23 +60,16 @@ def _percentiles(x) -> dict:
             'p99': float(np.percentile(x, 99)), 'max': float(np.max(x))}
 
 
-class _Probe:
+class _Probe(PrivateNode):
     """Subscriber of wingtips, joint_commands and /diagnostics; parameter client of the CPG."""
 
     def __init__(self, domain: int):
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseArray
-        from rclpy.context import Context
-        from rclpy.experimental import EventsExecutor
         from rclpy.parameter_client import AsyncParameterClient
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node('hil_bench_probe', context=self.context,
-                                      enable_rosout=False, start_parameter_services=False)
+        super().__init__('hil_bench_probe', domain, events=True)
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.tips = []        # (recv, stamp_ns, asymmetry [m])
         self.cmds = []        # (recv, stamp [s], right_flap - left_flap [rad])
@@ -87,20 +81,7 @@ class _Probe:
         self.node.create_subscription(JointState, 'joint_commands', self._on_cmd, qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.params = AsyncParameterClient(self.node, 'cpg_network')
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._running = True
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while self._running:
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutting down
-                if self._running:
-                    raise
-                return
+        self.spin_in_background(0.05)
 
     def _on_tips(self, msg):
         t = time.time()
@@ -130,12 +111,6 @@ class _Probe:
             time.sleep(0.002)
         return fut.done() and fut.result().results[0].successful
 
-    def close(self):
-        self._running = False
-        self._thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
 
 
 def physics_lateness(tips, h_s: float, rtf: float) -> np.ndarray:
