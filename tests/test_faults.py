@@ -214,6 +214,14 @@ def test_controller_killed_cpg_holds_last_parameters(tmp_path):
                        'a CPG status', launcher.check)
             timeouts_before = int(fh.last_status(diags, 'cpg_network')[1]['timeouts'])
             t_kill = kill(launcher, 'flight_controller')
+            # Sets published just before the kill may still be on their way to the probe:
+            # the last one is the last to arrive once nothing more has for 0.3 s.
+            n, end = len(sets), time.monotonic() + 3.0
+            while time.monotonic() < end:
+                time.sleep(0.3)
+                if len(sets) == n:
+                    break
+                n = len(sets)
             last_set = sets[-1][1]
             t_last_set = fh.stamp_s(last_set.header.stamp)
 
