@@ -156,9 +156,12 @@ class ClockWatch:
                 if kv.key == 'terminal_event' and kv.value:
                     self.terminal_event = kv.value
 
-    def unknown_parameters(self, spec, timeout_s: float = 10.0) -> list:
+    def unknown_parameters(self, spec, timeout_s: float = 30.0, check=None):
         """Names in `spec`'s parameter files that the running node did not declare
-        (rclpy drops those silently: a typo would fly the default)."""
+        (rclpy drops those silently: a typo would fly the default); None when the node did
+        not answer within timeout_s (a loaded machine), so the caller can say so.
+        check: called every 0.5 s while waiting (the launcher's check: a node that died
+        is reported as such, not as a silent one)."""
         from rclpy.parameter_client import AsyncParameterClient
         wanted = set()
         for path in spec.params_files:
@@ -169,11 +172,18 @@ class ClockWatch:
         if not wanted:
             return []
         client = AsyncParameterClient(self.node, '/' + spec.label)
-        if not client.wait_for_services(timeout_sec=timeout_s):
-            return []               # a node that died is reported by the launcher
+        end = time.monotonic() + timeout_s
+        while not client.wait_for_services(timeout_sec=0.5):
+            if check is not None:
+                check()
+            if time.monotonic() > end:
+                return None
         future = client.list_parameters()
-        if not self._private.spin_until(future, timeout_s):
-            return []
+        while not self._private.spin_until(future, 0.5):
+            if check is not None:
+                check()
+            if time.monotonic() > end:
+                return None
         declared = set(future.result().result.names)
         return sorted(wanted - declared)
 
@@ -218,8 +228,12 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
         last_progress, last_t = t_wall, -1.0
         try:
             for spec in (recorder, sim, cpg, controller):
-                unknown = watch.unknown_parameters(spec)
-                if unknown:
+                unknown = watch.unknown_parameters(spec, check=launcher.check)
+                if unknown is None:
+                    print(f'warning: {spec.name} did not list its parameters within 30 s; '
+                          f'{", ".join(spec.params_files)} not checked for unknown names',
+                          flush=True)
+                elif unknown:
                     raise JobError(
                         f'{", ".join(spec.params_files)}: {", ".join(unknown)} is not a '
                         f'parameter of {spec.executable} (a typo?); `cpg_param list '
