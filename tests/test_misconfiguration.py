@@ -2,9 +2,8 @@
 how to fix it, not a traceback: `python -m cpg_bringup.main_job ...` run as a user would,
 as a subprocess, with a broken copy of config/ where a file is the fault.
 
-Cases that start nodes use a 0.5-s scenario and domains 190-197. Cases where the main job
-does not give one line yet are marked xfail with the reason (docs/faults.md has the
-proposed fix); none is skipped.
+Cases that start nodes use a 0.5-s scenario and domains 190-197. Every case found by this
+suite is fixed (docs/faults.md), so each is a plain assertion; none is skipped.
 """
 from __future__ import annotations
 
@@ -104,9 +103,8 @@ def test_scenario_yaml_syntax_error(tmp_path):
     (cfg / 'scenarios' / 'bad.yaml').write_text('name: x\nduration_s: [oops\n')
     code, out = main_job(tmp_path, '--config-dir', str(cfg), '--scenario', 'bad')
     assert code == 2 and 'Traceback' not in out, out
-    if len(error_lines(out)) != 1:
-        pytest.xfail('YAML syntax error: the parser message spans several lines and does not '
-                     f'name the file: {error_lines(out)}')
+    assert len(error_lines(out)) == 1, f'YAML syntax error in more than one line: {out}'
+    assert 'bad.yaml' in error_lines(out)[0], out
 
 
 def test_invalid_node_parameter_in_config(tmp_path, domain=191):
@@ -140,10 +138,6 @@ def test_unknown_node_parameter_in_config(tmp_path, domain=194):
     code, out = main_job(tmp_path, '--config-dir', str(cfg), '--scenario', 'short',
                          domain=domain)
     assert 'Traceback' not in out, out
-    if code == 0 and 'stepp_s' not in out:
-        pytest.xfail('an unknown parameter in a node parameter file is ignored without a word '
-                     '(rclpy drops overrides of undeclared parameters); the run goes on with '
-                     'the default')
     assert_one_line(code, out, 'stepp_s')
 
 
@@ -156,18 +150,11 @@ def test_unbuilt_workspace(tmp_path):
 
 def test_unwritable_output_folder(tmp_path):
     code, out = main_job(tmp_path, '--out', '/proc/no-such-folder')
-    if 'Traceback' in out:
-        pytest.xfail('an output folder that cannot be created gives a traceback '
-                     f'({error_lines(out)[-1]}); main_job.py: catch OSError around '
-                     'run_dir.mkdir')
     assert_one_line(code, out, '/proc/no-such-folder')
 
 
 def test_domain_id_out_of_range(tmp_path):
     code, out = main_job(tmp_path, '--scenario', 'paper_flight', domain=300, timeout=60)
-    if code != 2 or len(error_lines(out)) != 1:
-        pytest.xfail(f'--domain-id 300: exit {code}, no one-line error ({error_lines(out)[-2:]});'
-                     ' main_job.py: check 0 <= domain <= 232 before starting anything')
     assert_one_line(code, out, '300')
 
 

@@ -539,7 +539,14 @@ def count_publications(node) -> dict:
         counts.setdefault(topic, 0)
 
         def counted(msg, _publish=pub.publish, _topic=topic):
-            _publish(msg)
+            try:
+                _publish(msg)
+            except KeyboardInterrupt:
+                # SIGINT's KeyboardInterrupt is raised once the C publish has returned
+                # (signals land between bytecodes): the message went out, count it, or
+                # the recording holds one more than was "sent".
+                counts[_topic] += 1
+                raise
             counts[_topic] += 1
         pub.publish = counted
     return counts
