@@ -99,9 +99,11 @@ class Probe(PrivateNode):
         return box
 
     def stop_listening(self, box: list) -> None:
-        """Stop filling `box` (a list `listen` returned); what it holds stays."""
-        with self.lock:
-            self.node.destroy_subscription(self._subscriptions.pop(id(box)))
+        """Stop filling `box` (a list `listen` returned); what it holds stays. (In the
+        spinning thread: destroyed from here, the subscription broke that thread's
+        executor once, and the probe stopped hearing anything.)"""
+        sub = self._subscriptions.pop(id(box))
+        self.in_spin_thread(lambda: self.node.destroy_subscription(sub))
 
     def publisher(self, msg_type, topic, qos=RELIABLE):
         with self.lock:

@@ -34,6 +34,8 @@ class PrivateNode:
         self.executor.add_node(self.node)
         self._thread = None
         self._running = False
+        self._calls = []
+        self._calls_lock = threading.Lock()
 
     def spin_in_background(self, timeout_s: float = 0.02) -> None:
         """Spin the executor in a daemon thread until close()."""
@@ -41,6 +43,13 @@ class PrivateNode:
 
         def spin():
             while self._running:
+                with self._calls_lock:
+                    calls, self._calls = self._calls, []
+                for fn, done in calls:
+                    try:
+                        fn()
+                    finally:
+                        done.set()
                 try:
                     self.executor.spin_once(timeout_sec=timeout_s)
                 except Exception:  # noqa: BLE001 - the context going down under close()
@@ -49,6 +58,18 @@ class PrivateNode:
                     return
         self._thread = threading.Thread(target=spin, daemon=True)
         self._thread.start()
+
+    def in_spin_thread(self, fn, timeout_s: float = 5.0) -> None:
+        """Run fn() in the spinning thread between two spins and wait for it: destroying
+        an entity while another thread waits on it in the executor breaks the executor."""
+        if self._thread is None:
+            fn()
+            return
+        done = threading.Event()
+        with self._calls_lock:
+            self._calls.append((fn, done))
+        if not done.wait(timeout_s):
+            raise TimeoutError(f'the spinning thread did not run {fn} within {timeout_s} s')
 
     def spin_once(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
