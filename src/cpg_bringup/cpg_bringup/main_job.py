@@ -173,17 +173,20 @@ class ClockWatch:
             return []
         client = AsyncParameterClient(self.node, '/' + spec.label)
         end = time.monotonic() + timeout_s
-        while not client.wait_for_services(timeout_sec=0.5):
-            if check is not None:
-                check()
-            if time.monotonic() > end:
-                return None
+
+        def until(step) -> bool:
+            """step() (0.5 s at most) until it is True; False past the deadline."""
+            while not step():
+                if check is not None:
+                    check()
+                if time.monotonic() > end:
+                    return False
+            return True
+        if not until(lambda: client.wait_for_services(timeout_sec=0.5)):
+            return None
         future = client.list_parameters()
-        while not self._private.spin_until(future, 0.5):
-            if check is not None:
-                check()
-            if time.monotonic() > end:
-                return None
+        if not until(lambda: self._private.spin_until(future, 0.5)):
+            return None
         declared = set(future.result().result.names)
         return sorted(wanted - declared)
 
@@ -266,11 +269,14 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
     return wall, min(watch.t, scenario.duration_s), watch.terminal_event
 
 
+def _common_stamps(t_a, t_b):
+    """(common times, indices into a, indices into b), times matched to the microsecond."""
+    return np.intersect1d(np.round(t_a, 6), np.round(t_b, 6), return_indices=True)
+
+
 def compare(ros_log, proc_log) -> dict:
     """Largest deviation between the ROS flight and the in-process flight, at common stamps."""
-    t_ros = np.round(ros_log.t, 6)
-    t_proc = np.round(proc_log.t, 6)
-    common, i_ros, i_proc = np.intersect1d(t_ros, t_proc, return_indices=True)
+    common, i_ros, i_proc = _common_stamps(ros_log.t, proc_log.t)
     if len(common) == 0:
         return {'samples': 0}
     out = {'samples': int(len(common)), 't_span_s': [float(common[0]), float(common[-1])]}
@@ -284,8 +290,7 @@ def compare(ros_log, proc_log) -> dict:
     out['max_abs_state_deviation'] = max(v for k, v in out.items() if k.startswith('max_abs'))
     # The CPG's synchronization errors (cpg_state) at common stamps, a second output of
     # the same loop [rad].
-    ts_ros, ts_proc = np.round(ros_log.cpg_t, 6), np.round(proc_log.cpg_t, 6)
-    cs, j_ros, j_proc = np.intersect1d(ts_ros, ts_proc, return_indices=True)
+    cs, j_ros, j_proc = _common_stamps(ros_log.cpg_t, proc_log.cpg_t)
     if len(cs) and ros_log.sync_errors.size and proc_log.sync_errors.size \
             and tuple(ros_log.sync_edges) == tuple(proc_log.sync_edges):
         out['sync_samples'] = int(len(cs))

@@ -90,6 +90,10 @@ REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_r
            'initial_euler_deg', 'initial_omega_body_rad_s', 'hold_attitude'}
 READ_ONLY = {'pacing'}
 REALTIME_TICK_S = 0.001
+# Why a joint command is refused whole (each a counter on /diagnostics; their sum is
+# rejected_total).
+REJECT_REASONS = ('missing_name', 'unknown_name', 'duplicate_name', 'length_mismatch',
+                  'non_finite', 'stamp_backwards', 'stamp_ahead')
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -145,9 +149,7 @@ class FlightSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._declare()
-        self._counts = {k: 0 for k in ('accepted', 'missing_name', 'unknown_name',
-                                       'duplicate_name', 'length_mismatch', 'non_finite',
-                                       'stamp_backwards', 'stamp_ahead', 'clamped_angles',
+        self._counts = {k: 0 for k in ('accepted', *REJECT_REASONS, 'clamped_angles',
                                        'watchdog_trips', 'lockstep_timeouts',
                                        'realtime_overruns')}
         self._sim: Optional[Simulator] = None
@@ -819,10 +821,7 @@ class FlightSimNode(Node):
         st = DiagnosticStatus()
         st.name = f'{self.get_name()}: simulator'
         st.hardware_id = 'cpg_flight_sim'
-        rejected = sum(self._counts[k] for k in ('missing_name', 'unknown_name',
-                                                 'duplicate_name', 'length_mismatch',
-                                                 'non_finite', 'stamp_backwards',
-                                                 'stamp_ahead'))
+        rejected = sum(self._counts[k] for k in REJECT_REASONS)
         if sim.terminated:
             st.level = DiagnosticStatus.ERROR
             st.message = sim.event.message
