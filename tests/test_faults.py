@@ -322,15 +322,17 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
                     # commands counted by the simulated time they cover), so that a flight
                     # the flood slows down is flooded at the same multiple, not more.
                     kinds = list(KINDS)
+                    # built once: making a JointState costs about as much as publishing it
+                    msgs = [malformed(kind, 100_000_000) for kind in kinds]   # 0.1 s: past
                     start, clock0, i = time.monotonic(), clock_s(clock), 0
                     while not stop.is_set():
                         due = rate_multiple * per_sim_s * (clock_s(clock) - clock0)
                         if i >= due:
                             time.sleep(0.0005)
                             continue
-                        kind = kinds[i % len(kinds)]
-                        pub.publish(malformed(kind, 100_000_000))   # 0.1 s: in the past
-                        sent[kind] += 1
+                        j = i % len(kinds)
+                        pub.publish(msgs[j])
+                        sent[kinds[j]] += 1
                         i += 1
                     wall = time.monotonic() - start
                     figures['achieved_hz'] = i / wall

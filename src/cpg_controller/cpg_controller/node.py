@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 
 import rclpy
 from cpg_interfaces.msg import CpgParameters
@@ -234,6 +235,9 @@ def command_to_msg(command, stamp, period_s: float) -> CpgParameters:
     return msg
 
 
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
 def count_publications(node) -> dict:
     """Wrap every publisher of `node` to count its messages, per topic.
 
@@ -246,15 +250,15 @@ def count_publications(node) -> dict:
         counts.setdefault(topic, 0)
 
         def counted(msg, _publish=pub.publish, _topic=topic):
+            # SIGINT/SIGTERM held back while the message goes out and is counted: the
+            # stop's KeyboardInterrupt landed between the two once (the recording held one
+            # more than was "sent"), and counting on the interrupt over-counted once.
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
             try:
                 _publish(msg)
-            except KeyboardInterrupt:
-                # SIGINT's KeyboardInterrupt is raised once the C publish has returned
-                # (signals land between bytecodes): the message went out, count it, or
-                # the recording holds one more than was "sent".
                 counts[_topic] += 1
-                raise
-            counts[_topic] += 1
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
         pub.publish = counted
     return counts
 

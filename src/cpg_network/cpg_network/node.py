@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import time
 
 import numpy as np
@@ -527,6 +528,9 @@ class CpgNetworkNode(Node):
         self._pub_diag.publish(arr)
 
 
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
 def count_publications(node) -> dict:
     """Wrap every publisher of `node` to count its messages, per topic.
 
@@ -539,15 +543,15 @@ def count_publications(node) -> dict:
         counts.setdefault(topic, 0)
 
         def counted(msg, _publish=pub.publish, _topic=topic):
+            # SIGINT/SIGTERM held back while the message goes out and is counted: the
+            # stop's KeyboardInterrupt landed between the two once (the recording held one
+            # more than was "sent"), and counting on the interrupt over-counted once.
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
             try:
                 _publish(msg)
-            except KeyboardInterrupt:
-                # SIGINT's KeyboardInterrupt is raised once the C publish has returned
-                # (signals land between bytecodes): the message went out, count it, or
-                # the recording holds one more than was "sent".
                 counts[_topic] += 1
-                raise
-            counts[_topic] += 1
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
         pub.publish = counted
     return counts
 
