@@ -81,6 +81,8 @@ class _Probe(PrivateNode):
         self.node.create_subscription(JointState, 'joint_commands', self._on_cmd, qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.params = AsyncParameterClient(self.node, 'cpg_network')
+        from std_srvs.srv import Trigger
+        self.reset_timing = self.node.create_client(Trigger, 'flight_sim/reset_timing')
         self.spin_in_background(0.05)
 
     def _on_tips(self, msg):
@@ -110,6 +112,30 @@ class _Probe(PrivateNode):
         while not fut.done() and time.monotonic() < end:
             time.sleep(0.002)
         return fut.done() and fut.result().results[0].successful
+
+    def restart_sim_timing(self, timeout: float = 5.0) -> None:
+        """The simulator's own timing statistics from now on (~/reset_timing)."""
+        from std_srvs.srv import Trigger
+        if not self.reset_timing.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError('flight_sim/reset_timing did not come up')
+        fut = self.reset_timing.call_async(Trigger.Request())
+        end = time.monotonic() + timeout
+        while not fut.done() and time.monotonic() < end:
+            time.sleep(0.002)
+        if not (fut.done() and fut.result().success):
+            raise TimeoutError('flight_sim/reset_timing did not answer')
+        self.diag.clear()
+
+    def sim_diagnostics(self, timeout: float = 5.0) -> dict:
+        """The simulator's next /diagnostics values (after this call)."""
+        self.diag.clear()
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for name, (values, _, _) in list(self.diag.items()):
+                if 'simulator' in name:
+                    return values
+            time.sleep(0.01)
+        raise TimeoutError('no /diagnostics from the simulator')
 
 
 
@@ -153,13 +179,34 @@ def effect_latencies(cmds, tips, bias_rad: float, hold: int = 3, since: str = 's
     return np.array(out), len(changes)
 
 
+def _sim_timing(values: dict) -> dict:
+    """The simulator's own timing figures from its /diagnostics values (floats, ms)."""
+    def num(key):
+        v = values.get(key)
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return None
+    out = {f'{name}_ms': {p: num(f'{name}_ms_{p}') for p in ('p50', 'p99', 'max')}
+           for name in ('step_lateness', 'command_to_effect')}
+    steps, misses = num('steps_timed'), num('deadline_misses')
+    out.update(steps_timed=steps, deadline_misses=misses, commands_timed=num('commands_timed'),
+               miss_fraction=(misses / steps) if steps else None)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='python -m cpg_bringup.hil_bench', description=__doc__
                                  .split('\n\n')[0])
     ap.add_argument('--seconds', type=float, default=60.0, help='measured wall seconds')
     ap.add_argument('--command-rate-hz', type=float, default=1000.0,
                     help='joint_commands rate of the CPG (1 kHz CPG step / publish_decimation)')
-    ap.add_argument('--deadline-ms', type=float, default=3.0)
+    ap.add_argument('--deadline-ms', type=float, default=3.0,
+                    help='deadline of a step as this subscriber sees it (the tick, the step '
+                         'and the hop)')
+    ap.add_argument('--sim-deadline-ms', type=float, default=1.0,
+                    help="the simulator's own deadline (its realtime_deadline_s): a step's "
+                         'state ready later than this after its due time is a miss')
     ap.add_argument('--toggle-s', type=float, default=0.2, help='period of the bias changes')
     ap.add_argument('--bias-deg', type=float, default=10.0)
     ap.add_argument('--domain-id', type=int, default=198)
@@ -201,6 +248,16 @@ def main(argv=None) -> int:
         return 'n/a' if v is None else f'{v:.3f}'
     print(f"physics 1 kHz, realtime; commands {result['command_rate_measured_hz']:.0f} Hz "
           f"(CPG clock pacing, wall clock); {result['seconds']:.0f} s")
+    own = result['sim_timing']
+    sl, ce = own['step_lateness_ms'], own['command_to_effect_ms']
+    print(f"the simulator's own clock: step lateness [ms] over {own['steps_timed']:.0f} steps: "
+          f"p50 {f(sl['p50'])}  p99 {f(sl['p99'])}  max {f(sl['max'])}; deadline misses "
+          f"(> {result['sim_deadline_ms']:g} ms) {own['deadline_misses']:.0f} = "
+          f"{100 * (own['miss_fraction'] or 0.0):.3f} %")
+    print(f"  command-to-effect [ms] over {own['commands_timed']:.0f} commands (stamp to the "
+          f"end of the first step integrating it): p50 {f(ce['p50'])}  p99 {f(ce['p99'])}  "
+          f"max {f(ce['max'])}")
+    print('cross-check by one subscriber on the bus (its DDS hop and wake-up included):')
     print(f"step lateness [ms] over {lat['n']} sampled steps: p50 {f(lat['p50'])}  "
           f"p99 {f(lat['p99'])}  max {f(lat['max'])}; deadline misses (> {a.deadline_ms:g} "
           f"ms) {result['deadline_misses']} = {100 * result['miss_fraction']:.3f} % of the "
@@ -230,7 +287,8 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
                    parameters={'pacing': 'realtime', 'step_s': 0.001, 'wingtips_rate_hz': 1000.0,
                                'hold_attitude': True,   # no controller: keep it flying
                                'initial_position_ned_m': [0.0, 0.0, -100000.0],
-                               'diagnostics_period_s': 0.5}, stop_order=2)
+                               'diagnostics_period_s': 0.5,
+                               'realtime_deadline_s': a.sim_deadline_ms * 1e-3}, stop_order=2)
     cpg = NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
                    params_files=[str(cfg / 'cpg_network.yaml')],
                    parameters={'pacing': 'clock', 'seed': -1, 'publish_decimation': decimation,
@@ -259,6 +317,7 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
             if not probe.params.wait_for_services(timeout_sec=10.0):
                 raise TimeoutError('the CPG parameter services did not come up')
             time.sleep(3.0)                   # settle (discovery, start-up backlog)
+            probe.restart_sim_timing()
             n_tips0, n_cmds0 = len(probe.tips), len(probe.cmds)
             t0 = time.time()
             on = False
@@ -271,14 +330,13 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
                     next_toggle += a.toggle_s
                 time.sleep(0.005)
             t1 = time.time()
+            sim_diag = probe.sim_diagnostics()
             time.sleep(0.6)
             tips = [x for x in probe.tips[n_tips0:] if x[0] <= t1]
             cmds = [x for x in probe.cmds[n_cmds0:] if x[0] <= t1]
-            diag = dict(probe.diag)
             np.savez(out / 'hil_bench_samples.npz', tips=np.array(tips), cmds=np.array(cmds))
         finally:
             probe.close()
-    sim_diag = next((v for k, v in diag.items() if 'simulator' in k), ({}, None, ''))[0]
     rtf = 1.0
     lateness = physics_lateness(tips, 1e-3, rtf)
     misses = int(np.count_nonzero(lateness > a.deadline_ms * 1e-3))
@@ -291,7 +349,8 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
         'bench': 'hil_bench', 'seconds': t1 - t0, 'physics_hz': 1000.0,
         'command_rate_setting_hz': a.command_rate_hz,
         'command_rate_measured_hz': len(cmds) / (t1 - t0),
-        'deadline_ms': a.deadline_ms, 'steps_observed': int(len(tips)),
+        'deadline_ms': a.deadline_ms, 'sim_deadline_ms': a.sim_deadline_ms,
+        'steps_observed': int(len(tips)),
         'steps_not_sampled': int(expected - len(np.unique(stamps))),
         'deadline_misses': misses, 'miss_fraction': misses / max(1, len(tips)),
         'late_over_2ms_fraction': float(np.mean(lateness > 2e-3)) if len(tips) else None,
@@ -304,6 +363,7 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
                               for k, v in _percentiles(wire).items()},
         'command_stamp_to_probe_ms': {k: (v * 1e3 if isinstance(v, float) else v)
                                       for k, v in _percentiles(transport).items()},
+        'sim_timing': _sim_timing(sim_diag),
         'sim_rtf_measured': sim_diag.get('real_time_factor_measured'),
         'realtime_overruns': sim_diag.get('realtime_overruns'),
         'sim_command_age_ms_p50': sim_diag.get('command_age_ms_p50'),

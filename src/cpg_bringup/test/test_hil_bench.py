@@ -31,3 +31,16 @@ def test_effect_latency_from_the_stamp_and_from_the_wire():
     assert lat == pytest.approx([0.0023, 0.0023], abs=1e-9)
     assert wire == pytest.approx([0.0015, 0.0015], abs=1e-9)
     assert np.all(wire < lat)
+
+
+def test_sim_timing_from_diagnostics_values():
+    """The simulator's own figures as the bench reads them off /diagnostics ('n/a' before
+    any sample)."""
+    from cpg_bringup.hil_bench import _sim_timing
+    out = _sim_timing({'step_lateness_ms_p50': '0.150', 'step_lateness_ms_p99': '0.900',
+                       'step_lateness_ms_max': '3.000', 'command_to_effect_ms_p50': 'n/a',
+                       'steps_timed': '2000', 'deadline_misses': '5', 'commands_timed': '0'})
+    assert out['step_lateness_ms'] == {'p50': 0.15, 'p99': 0.9, 'max': 3.0}
+    assert out['command_to_effect_ms'] == {'p50': None, 'p99': None, 'max': None}
+    assert out['miss_fraction'] == pytest.approx(5 / 2000) and out['commands_timed'] == 0
+    assert _sim_timing({})['miss_fraction'] is None

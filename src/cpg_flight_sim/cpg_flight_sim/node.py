@@ -23,7 +23,8 @@ Topics (relative names):
   All reliable depth 100 (so best-effort and reliable subscribers both match).
 * pub ``/clock`` (rosgraph_msgs/Clock, best-effort depth 1 as rclpy's TimeSource
   subscribes), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
-* service ``~/reset`` (std_srvs/Trigger): back to the initial state at t = 0.
+* service ``~/reset`` (std_srvs/Trigger): back to the initial state at t = 0;
+  ``~/reset_timing`` (std_srvs/Trigger): restart the realtime timing statistics.
 
 Pacing (``pacing``):
 
@@ -41,7 +42,11 @@ Pacing (``pacing``):
   ``lockstep_on_timeout: continue`` it then runs on with the held command.
 * ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
   command; if none arrived for ``command_timeout_s`` (wall) the wings go to
-  ``safe_joint_positions_deg`` (watchdog, reported on /diagnostics).
+  ``safe_joint_positions_deg`` (watchdog, reported on /diagnostics). The loop times
+  itself (`timing.py`) and reports on /diagnostics: ``step_lateness_ms_*`` (how long after
+  its due wall time each step's state was ready), ``deadline_misses`` (steps later than
+  ``realtime_deadline_s``) and ``command_to_effect_ms_*`` (a command's stamp on the system
+  clock to the end of the first step that integrates it).
 
 A terminal event (ground hit, divergence) stops the integration, is logged and reported
 as ERROR on /diagnostics; ``~/reset`` starts again. Invalid parameters are refused by the
@@ -52,6 +57,7 @@ state rebuild the simulator and reset it to t = 0.
 from __future__ import annotations
 
 from collections import deque
+import functools
 import json
 import math
 import signal
@@ -68,6 +74,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -78,6 +85,7 @@ from . import frames
 from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
                      load_vehicle_config, VehicleConfig)
 from .simulator import ImuNoise, Simulator
+from .timing import LatencyHistogram
 
 NODE_NAME = 'flight_sim'
 COMMAND_TOPIC = 'joint_commands'
@@ -91,6 +99,7 @@ REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_r
            'initial_euler_deg', 'initial_omega_body_rad_s', 'hold_attitude'}
 READ_ONLY = {'pacing'}
 REALTIME_TICK_S = 0.001
+_NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 # Why a joint command is refused whole (each a counter on /diagnostics; their sum is
 # rejected_total).
 REJECT_REASONS = ('missing_name', 'unknown_name', 'duplicate_name', 'length_mismatch',
@@ -167,13 +176,17 @@ class FlightSimNode(Node):
                                reliability=ReliabilityPolicy.RELIABLE)
         clock_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._pub_odom = self.create_publisher(Odometry, 'odom', state_qos)
-        self._pub_imu = self.create_publisher(Imu, 'imu', state_qos)
-        self._pub_wrench = self.create_publisher(WrenchStamped, 'aero_wrench', state_qos)
-        self._pub_tips = self.create_publisher(PoseArray, 'wingtips', state_qos)
-        self._pub_tips_w = self.create_publisher(PoseArray, 'wingtips_world', state_qos)
-        self._pub_clock = self.create_publisher(ClockMsg, '/clock', clock_qos)
-        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # No QoS-event handlers on the publishers: rclpy's defaults (incompatible QoS and
+        # type warnings, also raised on the subscriber's side) put two waitables per
+        # publisher into every executor wait (docs/faults.md).
+        pub = functools.partial(self.create_publisher, event_callbacks=_NO_EVENTS)
+        self._pub_odom = pub(Odometry, 'odom', state_qos)
+        self._pub_imu = pub(Imu, 'imu', state_qos)
+        self._pub_wrench = pub(WrenchStamped, 'aero_wrench', state_qos)
+        self._pub_tips = pub(PoseArray, 'wingtips', state_qos)
+        self._pub_tips_w = pub(PoseArray, 'wingtips_world', state_qos)
+        self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
+        self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self.published_counts = count_publications(self)
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                              reliable_cmd)
@@ -181,6 +194,7 @@ class FlightSimNode(Node):
             self.get_parameter('required_subscribers').value)
         self._gate_since = time.monotonic()
         self._srv = self.create_service(Trigger, '~/reset', self._on_reset)
+        self._srv_timing = self.create_service(Trigger, '~/reset_timing', self._on_reset_timing)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = None
         self._make_diag_timer()
@@ -274,6 +288,9 @@ class FlightSimNode(Node):
         d('hold_attitude', False, _desc('freeze the attitude (forces-only runs)'))
         d('world_frame_id', 'odom', _desc('frame_id of the world (ENU)'))
         d('body_frame_id', 'base_link', _desc('frame_id of the body (FLU)'))
+        d('realtime_deadline_s', 0.001, _float_desc(
+            'realtime: a step whose state is ready later than this after its due wall time '
+            'is a deadline miss (default one 1 kHz step) [s]', 1e-5, 1.0))
         d('max_steps_per_callback', 2000, _int_desc(
             'lockstep/realtime: most steps integrated in one callback', 1, 1000000))
 
@@ -373,6 +390,7 @@ class FlightSimNode(Node):
         self._on_timeout = vals['lockstep_on_timeout']
         self._cmd_timeout = float(vals['command_timeout_s'])
         self._max_lead_ns = round(float(vals['max_command_lead_s']) * 1e9)
+        self._deadline_s = float(vals['realtime_deadline_s'])
         self._max_steps = int(vals['max_steps_per_callback'])
         self._world_frame = vals['world_frame_id']
         self._body_frame = vals['body_frame_id']
@@ -423,6 +441,12 @@ class FlightSimNode(Node):
         self._stats_wall = time.monotonic()
         self._stats_k = 0
         self._rtf_measured = 0.0
+        self._reset_timing()
+
+    def _reset_timing(self):
+        self._lateness = LatencyHistogram()
+        self._effect = LatencyHistogram()
+        self._effect_pending = None     # stamp [ns] of the command applied, effect not timed
 
     def _make_diag_timer(self):
         if self._diag_timer is not None:
@@ -682,6 +706,15 @@ class FlightSimNode(Node):
 
     def _run_realtime(self, now, force=False):
         sim = self._sim
+        if self.pacing == 'realtime':
+            # Commands that arrived since the last call, taken here rather than left to
+            # the executor, which may run this tick first and take them after it: a step
+            # later.
+            for _ in range(self._DRAIN_MAX):
+                queued = self._take_queued_command()
+                if queued is None:
+                    break
+                self._take_command(queued)
         if self._wall0 is None:
             # The step grid on the tick timer's phase: a boundary 50 us before this tick
             # was due (it runs late, never early), so each tick finds the step that just
@@ -700,6 +733,7 @@ class FlightSimNode(Node):
                 f'watchdog: no {COMMAND_TOPIC} for {self._cmd_timeout:g} s (wall); wings to the '
                 'safe state')
         self._watchdog = stale and self.pacing == 'realtime'
+        k_first = sim.k
         while sim.k < target and not sim.terminated:
             k = sim.k
             self._publish_due(k)
@@ -716,12 +750,31 @@ class FlightSimNode(Node):
                         else t_ns
                     sim.set_command(cmd.pos, cmd.vel, stamp=self._stamp_s(stamp))
                     self._applied = cmd
+                    self._effect_pending = cmd.stamp_ns
             n = min(target - k, self._steps_to_next_publish(k), self._max_steps)
             if sim.advance(n) is not None:
                 self._on_event()
                 return
+            if self._effect_pending is not None:
+                # The command's stamp on the system clock (a CPG on the wall clock, the
+                # HIL case) to the end of the first step that integrates it.
+                age = time.time_ns() - self._effect_pending
+                self._effect_pending = None
+                if abs(age) < 60_000_000_000:
+                    self._effect.add(age * 1e-9)
+        if sim.k > k_first:
+            self._time_steps(k_first, sim.k)
         if not sim.terminated:
             self._publish_due(sim.k)
+
+    def _time_steps(self, k_first: int, k_last: int):
+        """Lateness of the states k_first + 1 .. k_last, ready now (realtime pacing)."""
+        if self.pacing != 'realtime':
+            return
+        done = time.monotonic()
+        period = self._h_ns * 1e-9 / self._rtf
+        for k in range(k_first + 1, k_last + 1):
+            self._lateness.add(done - (self._wall0 + (k - self._k_wall0) * period))
 
     def _tick_due(self, now: float) -> float:
         """When the tick that runs now was due (monotonic s); `now` outside a tick."""
@@ -803,8 +856,9 @@ class FlightSimNode(Node):
             m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = (float(a) for a in M)
             self._pub_wrench.publish(m)
         elif stream == 'wingtips':
-            tb = frames.frd_to_flu(sim.wingtips_body())
-            tw = frames.ned_to_enu(sim.wingtips_world())
+            body = sim.wingtips_body()
+            tb = frames.frd_to_flu(body)
+            tw = frames.ned_to_enu(sim.wingtips_world(body))
             for pub, pts, frame in ((self._pub_tips, tb, self._body_frame),
                                     (self._pub_tips_w, tw, self._world_frame)):
                 m = PoseArray()
@@ -850,6 +904,15 @@ class FlightSimNode(Node):
             a = np.asarray(self._ages) * 1e-6
             kv += [('command_age_ms_p50', f'{np.percentile(a, 50):.3f}'),
                    ('command_age_ms_p99', f'{np.percentile(a, 99):.3f}')]
+        if self.pacing == 'realtime':
+            for name, hist in (('step_lateness', self._lateness),
+                               ('command_to_effect', self._effect)):
+                kv += [(f'{name}_ms_{p}', f'{1e3 * hist.percentile(q):.3f}' if hist.count
+                        else 'n/a') for p, q in (('p50', 50), ('p99', 99))]
+                kv += [(f'{name}_ms_max', f'{1e3 * hist.max_s:.3f}')]
+            kv += [('steps_timed', str(self._lateness.count)),
+                   ('deadline_misses', str(self._lateness.count_above(self._deadline_s))),
+                   ('commands_timed', str(self._effect.count))]
         kv += [(k, str(v)) for k, v in self._counts.items()]
         st.values = [KeyValue(key=k, value=v) for k, v in kv]
         arr = DiagnosticArray()
@@ -865,6 +928,12 @@ class FlightSimNode(Node):
         self.get_logger().info(response.message)
         if self.pacing == 'lockstep':
             self._pump_lockstep()
+        return response
+
+    def _on_reset_timing(self, request, response):
+        self._reset_timing()
+        response.success = True
+        response.message = 'realtime timing statistics restarted'
         return response
 
     @property

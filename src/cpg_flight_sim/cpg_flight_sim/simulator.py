@@ -494,10 +494,13 @@ class Simulator:
         jp, _ = self.joints()
         return wingtip_positions_body(self.config.vehicle.wing, jp)
 
-    def wingtips_world(self) -> np.ndarray:
-        """Wingtip positions (right, left) in world NED [m], shape (2, 3)."""
+    def wingtips_world(self, body: np.ndarray | None = None) -> np.ndarray:
+        """Wingtip positions (right, left) in world NED [m], shape (2, 3); `body`: the
+        `wingtips_body()` of this state if already at hand."""
         from .rigid_body import dcm
-        return self._x[0:3] + self.wingtips_body() @ dcm(self._x[6:10]).T
+        if body is None:
+            body = self.wingtips_body()
+        return self._x[0:3] + body @ dcm(self._x[6:10]).T
 
     def imu(self) -> ImuReading:
         """IMU reading at (t, state); noise from the injected Generator if configured."""

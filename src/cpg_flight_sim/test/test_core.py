@@ -492,3 +492,38 @@ def test_chord_laws_keep_the_wing_area_and_scale_the_force(law, taper):
         assert np.sum(c * r * r * dr) == pytest.approx(exact, rel=1e-5)
     with pytest.raises(ValueError, match='chord_law'):
         WingParams(chord_law='trapezoid')
+
+
+# -- realtime timing statistics (timing.py) ----------------------------------------------
+def test_latency_histogram_percentiles_against_numpy():
+    """Percentiles err by at most one 10-us bin, on the late side; the max is exact; the
+    count above a deadline is exact for samples off the bin edges."""
+    from cpg_flight_sim.timing import LatencyHistogram
+    rng = np.random.default_rng(3)
+    x = rng.gamma(2.0, 2e-4, 20000)                     # ~0.4 ms mean, a long tail
+    h = LatencyHistogram()
+    for v in x:
+        h.add(float(v))
+    assert h.count == x.size and h.max_s == x.max()
+    for p in (50, 90, 99, 99.9):
+        exact = np.percentile(x, p, method='inverted_cdf')
+        assert exact - 1e-12 <= h.percentile(p) <= exact + 1e-5 + 1e-12
+    assert h.count_above(1e-3) == int(np.count_nonzero(x >= 1e-3))
+    assert h.percentile(100) == x.max()
+
+
+def test_latency_histogram_edges():
+    from cpg_flight_sim.timing import LatencyHistogram
+    h = LatencyHistogram()
+    assert math.isnan(h.percentile(50)) and h.count_above(0.0) == 0
+    h.add(float('nan'))                                 # ignored
+    h.add(-1e-3)                                        # clock noise: counted as 0
+    h.add(0.2)                                          # beyond 50 ms: the overflow bin
+    assert h.count == 2
+    assert h.percentile(50) == pytest.approx(1e-5)      # the first bin's upper edge
+    assert h.percentile(99) == 0.2 and h.max_s == 0.2   # the overflow reports the max
+    assert h.count_above(0.05) == 1
+    with pytest.raises(ValueError, match='percentile'):
+        h.percentile(0)
+    h.reset()
+    assert h.count == 0 and h.max_s == 0.0

@@ -289,3 +289,45 @@ def test_stamp_ahead_is_measured_from_the_nearer_clock_and_the_newest_stamp(harn
         h2.pub.publish(joint_msg(k * 600_000_000, p, v))   # 0.6 s apart: 2.4 s ahead at last
     assert h2.spin(5.0, lambda: h2.node.counts()['accepted'] == 5)
     assert h2.node.counts()['stamp_ahead'] == 0
+
+
+def test_realtime_loop_times_itself(harness):
+    """Realtime pacing reports how late each step's state was ready and each command's
+    stamp-to-effect time on /diagnostics; ~/reset_timing starts them again. Commands
+    stamped on the system clock every 5 ms (as a CPG on the wall clock)."""
+    h = harness(pacing='realtime', initial_position_ned_m=[0.0, 0.0, -10000.0],
+                hold_attitude=True, diagnostics_period_s=0.1, realtime_deadline_s=0.002)
+    h.wait_matched()
+
+    def run(seconds):
+        end = time.monotonic() + seconds
+        sent = 0
+        while time.monotonic() < end:
+            p, v = flap(time.time())
+            h.pub.publish(joint_msg(time.time_ns(), p, v))
+            sent += 1
+            h.spin(0.005)
+        return sent
+
+    def values():
+        n = len(h.diags)
+        assert h.spin(2.0, lambda: len(h.diags) > n)
+        return {kv.key: kv.value for kv in h.last_diag().values}
+
+    run(1.0)
+    vals = values()
+    steps, timed = int(vals['steps']), int(vals['steps_timed'])
+    assert 0 < timed <= steps                          # every step integrated is timed
+    lat50, lat99, lat_max = (float(vals[f'step_lateness_ms_{p}']) for p in ('p50', 'p99', 'max'))
+    assert 0.0 < lat50 <= lat99 <= lat_max
+    assert 0 <= int(vals['deadline_misses']) <= timed
+    commands = int(vals['commands_timed'])
+    assert 0 < commands <= int(vals['accepted'])
+    eff50, eff99 = float(vals['command_to_effect_ms_p50']), float(vals['command_to_effect_ms_p99'])
+    assert 0.0 < eff50 <= eff99 < 1000.0               # on the system clock, not sim time
+    client = h.probe.create_client(Trigger, 'flight_sim/reset_timing')
+    assert client.wait_for_service(timeout_sec=5.0)
+    fut = client.call_async(Trigger.Request())
+    assert h.spin(5.0, fut.done) and fut.result().success
+    vals = values()
+    assert int(vals['steps_timed']) < timed and int(vals['steps']) >= steps

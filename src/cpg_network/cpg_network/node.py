@@ -40,6 +40,7 @@ the next CPG step, on top of the parameters in effect (including the topic's).
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import signal
@@ -55,6 +56,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -68,6 +70,7 @@ PARAMETERS_TOPIC = 'cpg_parameters'
 MAX_CATCH_UP_STEPS = 5000
 LOCKSTEP_CHUNK_STEPS = 500      # at most this many steps per callback (about 27 ms)
 CLOCK_JUMP_BACK_NS = 500_000_000  # clock pacing restarts from a clock gone back by more
+_NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -251,10 +254,14 @@ class CpgNetworkNode(Node):
         # -- interfaces ------------------------------------------------------------------
         reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                               reliability=ReliabilityPolicy.RELIABLE)
-        self._pub_cmd = self.create_publisher(JointState, 'joint_commands', reliable)
-        self._pub_state = self.create_publisher(
-            CpgState, 'cpg_state', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # No QoS-event handlers on the publishers: rclpy's defaults (incompatible QoS and
+        # type warnings, also raised on the subscriber's side) put two waitables per
+        # publisher into every executor wait (docs/faults.md).
+        pub = functools.partial(self.create_publisher, event_callbacks=_NO_EVENTS)
+        self._pub_cmd = pub(JointState, 'joint_commands', reliable)
+        self._pub_state = pub(CpgState, 'cpg_state',
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self.published_counts = count_publications(self)
         self.create_subscription(CpgParametersMsg, PARAMETERS_TOPIC, self._on_cpg_parameters,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
