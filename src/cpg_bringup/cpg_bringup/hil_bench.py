@@ -3,7 +3,11 @@
 
     python -m cpg_bringup.hil_bench [--seconds 60] [--command-rate-hz 1000] [--domain-id 198]
 
-Prints p50/p99/max and one JSON line (last line of the output). What is measured, all at
+Prints p50/p99/max and one JSON line (last line of the output). First the simulator's own
+figures (``sim_timing``, from its /diagnostics, restarted by ``flight_sim/reset_timing``
+once the run has settled): how late each step's state was ready after its due wall time,
+deadline misses beyond ``--sim-deadline-ms``, and command-to-effect from a command's stamp
+to the end of the first step that integrates it. Then the cross-check, all at
 one subscriber (this process, EventsExecutor in a thread of its own, receive times on the
 system clock, the clock the CPG stamps its commands with when not on simulated time):
 
@@ -14,8 +18,8 @@ system clock, the clock the CPG stamps its commands with when not on simulated t
   ``recv_k - k h / rtf - min_j(recv_j - j h / rtf)``: how much later than the earliest-seen
   offset the newest state reached a subscriber. It includes the DDS hop and this
   process's wake-up, so it bounds the simulator's own lateness from above.
-  The node steps on a 2 ms wall timer, so up to 2 ms is by design; a step is a deadline
-  miss when later than ``--deadline-ms`` (default 3 ms: that tick plus one physics step).
+  The node steps on a 1 ms wall timer, so up to 1 ms is by design; a step is a deadline
+  miss here when later than ``--deadline-ms`` (default 3 ms: the tick, a step and the hop).
   The node's own counters (realtime_overruns: time base reset when more than
   10 x max_steps_per_callback behind; measured real-time factor; watchdog trips) come
   from /diagnostics.
