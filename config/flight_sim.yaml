@@ -30,4 +30,5 @@ flight_sim:
     hold_attitude: false
     world_frame_id: odom
     body_frame_id: base_link
+    realtime_deadline_s: 0.001      # realtime: a step ready later than this after it fell due is a miss
     max_steps_per_callback: 2000
