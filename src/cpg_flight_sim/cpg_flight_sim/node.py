@@ -462,15 +462,26 @@ class FlightSimNode(Node):
         # (a keep-last one evicted the CPG's valid commands with the flood; keep-all
         # refuses and has them resent, docs/faults.md). A take and check cost ~20 us.
         self._take_command(msg)
+        self._drain_commands()
+
+    # Messages taken per call of _drain_commands, a bound so a flood cannot starve the
+    # tick timer and the diagnostics (the executor runs them in between).
+    _DRAIN_MAX = 2000
+
+    def _drain_commands(self) -> None:
+        """Take the joint commands queued on the subscription (at most _DRAIN_MAX)."""
         for _ in range(self._DRAIN_MAX):
             queued = self._take_queued_command()
             if queued is None:
                 break
             self._take_command(queued)
 
-    # Messages taken per callback beyond the one delivered, a bound so a flood cannot
-    # starve the tick timer and the diagnostics (the executor runs them in between).
-    _DRAIN_MAX = 2000
+    @staticmethod
+    def _system_clock_age_ns(stamp_ns: int) -> Optional[int]:
+        """Now minus a stamp on the system clock (a producer on the wall clock, the HIL
+        case), or None for a stamp in simulated time (more than 60 s away)."""
+        age = time.time_ns() - stamp_ns
+        return age if abs(age) < 60_000_000_000 else None
 
     def _take_queued_command(self) -> Optional[JointState]:
         """The next queued joint command, or None (the executor's own take, rclpy's
@@ -488,10 +499,9 @@ class FlightSimNode(Node):
             if self.pacing == 'realtime':
                 self._cmds.clear()
                 self._cmds.append(cmd)
-                # Age on arrival against the system clock, for a producer that stamps on
-                # it (a CPG on the wall clock, the HIL case); sim-time stamps are skipped.
-                age = time.time_ns() - cmd.stamp_ns
-                if abs(age) < 60_000_000_000:
+                # Age on arrival against the system clock; sim-time stamps are skipped.
+                age = self._system_clock_age_ns(cmd.stamp_ns)
+                if age is not None:
                     self._ages.append(age)
             elif self._cmds and self._cmds[-1].stamp_ns == cmd.stamp_ns:
                 self._cmds[-1] = cmd              # same stamp: the newer one wins
@@ -710,11 +720,7 @@ class FlightSimNode(Node):
             # Commands that arrived since the last call, taken here rather than left to
             # the executor, which may run this tick first and take them after it: a step
             # later.
-            for _ in range(self._DRAIN_MAX):
-                queued = self._take_queued_command()
-                if queued is None:
-                    break
-                self._take_command(queued)
+            self._drain_commands()
         if self._wall0 is None:
             # The step grid on the tick timer's phase: a boundary 50 us before this tick
             # was due (it runs late, never early), so each tick finds the step that just
@@ -756,11 +762,10 @@ class FlightSimNode(Node):
                 self._on_event()
                 return
             if self._effect_pending is not None:
-                # The command's stamp on the system clock (a CPG on the wall clock, the
-                # HIL case) to the end of the first step that integrates it.
-                age = time.time_ns() - self._effect_pending
+                # The command's stamp to the end of the first step that integrates it.
+                age = self._system_clock_age_ns(self._effect_pending)
                 self._effect_pending = None
-                if abs(age) < 60_000_000_000:
+                if age is not None:
                     self._effect.add(age * 1e-9)
         if sim.k > k_first:
             self._time_steps(k_first, sim.k)
