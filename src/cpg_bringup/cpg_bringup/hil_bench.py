@@ -221,6 +221,10 @@ def main(argv=None) -> int:
                     help='run the simulator, the CPG and this process under SCHED_FIFO at '
                          'priority N (1-99; as `chrt -f N`, needs CAP_SYS_NICE; 0: normal '
                          'scheduling). What a HIL rig does; the kernel keeps 5 %% for the rest')
+    ap.add_argument('--pin-sim-cpu', type=int, default=-1,
+                    help='run the simulator alone on this CPU (as `taskset -c N`) and the CPG '
+                         'and this process on the others: cores not shared, as a HIL rig '
+                         'would (-1: no pinning)')
     ap.add_argument('--out', type=pathlib.Path, default=None,
                     help='folder for the node logs (default: a temporary folder)')
     a = ap.parse_args(argv)
@@ -231,6 +235,12 @@ def main(argv=None) -> int:
         return 2
     if not 0 <= a.rt_priority <= 99:
         print(f'hil_bench: --rt-priority {a.rt_priority}: must be 1-99 (SCHED_FIFO) or 0',
+              file=sys.stderr)
+        return 2
+    cpus = os.sched_getaffinity(0)
+    if a.pin_sim_cpu >= 0 and (a.pin_sim_cpu not in cpus or len(cpus) < 2):
+        print(f'hil_bench: --pin-sim-cpu {a.pin_sim_cpu}: this process may use CPUs '
+              f'{sorted(cpus)}; give one of them, with at least one left for the rest',
               file=sys.stderr)
         return 2
     if a.rt_priority:
@@ -306,9 +316,16 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
         # is per thread); chrt does the same for the nodes and their DDS threads.
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.rt_priority))
         prefix += ['chrt', '-f', str(a.rt_priority)]
-    if prefix:
-        sim, cpg = (dataclasses.replace(spec, command=prefix + [str(resolve_executable(
-            spec.package, spec.executable))]) for spec in (sim, cpg))
+    sim_prefix, cpg_prefix = list(prefix), list(prefix)
+    if a.pin_sim_cpu >= 0:
+        rest = sorted(os.sched_getaffinity(0) - {a.pin_sim_cpu})
+        os.sched_setaffinity(0, rest)         # before the probe's threads, which inherit it
+        sim_prefix = ['taskset', '-c', str(a.pin_sim_cpu)] + sim_prefix
+        cpg_prefix = ['taskset', '-c', ','.join(map(str, rest))] + cpg_prefix
+    if sim_prefix or cpg_prefix:
+        sim, cpg = (dataclasses.replace(spec, command=pre + [str(resolve_executable(
+            spec.package, spec.executable))]) for spec, pre in ((sim, sim_prefix),
+                                                                  (cpg, cpg_prefix)))
     bias = math.radians(a.bias_deg)
     with Launcher(out, env=env) as launcher:
         os.environ['ROS_DOMAIN_ID'] = str(a.domain_id)

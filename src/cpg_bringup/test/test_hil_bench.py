@@ -1,10 +1,12 @@
 """hil_bench's latency arithmetic on synthetic samples (the bench itself runs in
 tests/test_faults.py::test_hil_bench_runs_and_prints_one_json_line)."""
 import math
+import os
 
 import numpy as np
 import pytest
 
+from cpg_bringup import hil_bench
 from cpg_bringup.hil_bench import effect_latencies
 
 
@@ -44,3 +46,12 @@ def test_sim_timing_from_diagnostics_values():
     assert out['command_to_effect_ms'] == {'p50': None, 'p99': None, 'max': None}
     assert out['miss_fraction'] == pytest.approx(5 / 2000) and out['commands_timed'] == 0
     assert _sim_timing({})['miss_fraction'] is None
+
+
+def test_refuses_a_cpu_it_may_not_pin_to(capsys):
+    # One line naming the value and what is accepted, exit 2, before any node starts.
+    bad = max(os.sched_getaffinity(0)) + 1
+    assert hil_bench.main(['--pin-sim-cpu', str(bad), '--seconds', '1']) == 2
+    err = capsys.readouterr().err
+    assert f'--pin-sim-cpu {bad}' in err and 'give one of them' in err
+    assert err.count('\n') == 1
