@@ -490,6 +490,11 @@ def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
         f"turn 15-20 s: mean roll {get('turn_steady', 'mean_roll_deg'):.1f} deg, "
         f"mean yaw rate {get('turn_steady', 'mean_yaw_rate_deg_s'):.1f} deg/s",
     ]
+    sync = [(name, w['window_s'], w['sync_max_abs_deg']) for name, w in f.items()
+             if isinstance(w, dict) and 'sync_max_abs_deg' in w and name != 'final_2s']
+    if sync:
+        lines.append('CPG synchronization residual, max |e| (cpg_state): ' + ', '.join(
+            f'{a:g}-{b:g} s {e:.3g} deg' for _, (a, b), e in sync))
     final = f.get('final') or {}
     if final:
         lines.append(f"final (t = {final.get('t_end_s', float('nan')):.1f} s): roll "

@@ -33,6 +33,23 @@ Laws (each gain is a field of `ControllerSettings`; angles in rad):
   switch; without the fade the biases snap back and nothing holds the body's pitch
   meanwhile (docs/gain_search.md).
 
+* Beyond the paper, per-beat state feedback (`beat_feedback`, docs/beat_feedback.md):
+  once per wingbeat, at a fixed phase of the CPG (the Poincare section), the body
+  state y = (u, v, w, roll, pitch, p, q, r) sets three corrections
+  c = (dDelta_0, d_asym, d_rho_ll), added to Delta_0 of Eq. 19, delta of Eq. 20 and
+  the lead-lag amplitude difference:
+
+      c_n = -K [y_n - y*, c_{n-1}]        (K: 3 x 11, `beat_gain`, row-major)
+
+  each moved linearly over the beat from c_{n-1} to c_n (rate- and size-limited),
+  so the offsets the CPG is given change slowly instead of within every beat. K
+  comes from a discrete LQR on the linearized wingbeat map (cpg_bringup.gains.
+  beat_lqr). The section is found from the controller's own commands: with
+  balanced, bidirectional couplings the oscillators' mean phase advances at omega,
+  so the flap oscillator's phase is int omega dt - mean(phi), phi the phase
+  potentials of the commanded offsets (phi = 0 at the right flap), assuming the CPG
+  starts on its cycle at phase 0 with Table 1's offsets (the node with seed -1).
+
 The transition between gliding and flapping ramps sigma linearly over
 `transition_s` (sigma = -1 .. +1); the Hopf radius follows sqrt(max(sigma, 0)) rho,
 so the flapping amplitude grows smoothly instead of jumping.
@@ -107,6 +124,12 @@ def _deg(x: float) -> float:
     return math.radians(x)
 
 
+BEAT_STATES = 8      # u, v, w, roll, pitch, p, q, r at the section
+BEAT_INPUTS = 3      # corrections of Delta_0, the Eq. 20 asymmetry, the lead-lag amplitude difference
+BEAT_STATE_NAMES = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
+BEAT_INPUT_NAMES = ('delta0', 'asym', 'lead_lag_diff')
+
+
 def wrap_angle(x: float) -> float:
     """x wrapped to [-pi, pi) [rad]."""
     return (x + math.pi) % (2.0 * math.pi) - math.pi
@@ -170,6 +193,13 @@ class ControllerSettings:
     glide_ki_pitch: float = 0.0
     glide_bias_limit: float = _deg(30.0)
     glide_fade_s: float = 0.0          # glide PIDs fade out over this after the switch (beyond the paper)
+    # Per-beat state feedback on the Poincare section (beyond the paper).
+    beat_feedback: bool = False
+    beat_gain: tuple = (0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS))  # K, row-major
+    beat_state_ref: tuple = (0.0,) * BEAT_STATES   # y*: u, v, w [m/s], roll, pitch [rad], p, q, r [rad/s]
+    beat_section_phase: float = 0.0    # flap phase estimate at the section [rad]
+    beat_rate_limit: float = 0.0       # largest change of a correction per beat [rad]; 0: none
+    beat_input_limit: float = _deg(10.0)  # largest |correction| [rad]
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -198,7 +228,19 @@ class ControllerSettings:
             raise ValueError(
                 f'split_cycle_delta_rad_s = {self.split_cycle_delta_rad_s}: must be in '
                 f'[0, omega/2) = [0, {omega / 2.0:.3f}) rad/s (Eq. 3 needs omega - 2 delta > 0)')
-        for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s'):
+        sizes = {'beat_gain': BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS),
+                 'beat_state_ref': BEAT_STATES}
+        for name, size in sizes.items():
+            value = getattr(self, name)
+            if len(value) != size or not all(math.isfinite(x) for x in value):
+                raise ValueError(
+                    f'{name}: {len(value)} values; must be {size} finite numbers ('
+                    + ('3 rows (delta0, asym, lead_lag_diff) x 11 columns (u v w roll pitch p q '
+                       'r and the 3 corrections of the last beat), row-major'
+                       if name == 'beat_gain' else 'u v w [m/s], roll pitch [rad], p q r [rad/s]')
+                    + ')')
+        for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
+                     'beat_rate_limit', 'beat_input_limit'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
         if self.lead_lag_diff_limit >= self.amp_lead_lag:
@@ -230,7 +272,7 @@ ANGLE_FIELDS = frozenset({
     'amp_flap', 'amp_pitch', 'amp_lead_lag', 'bias_flap', 'bias_pitch', 'bias_lead_lag',
     'delta_nominal', 'delta0', 'theta_ref', 'delta32_limit', 'asym_delta', 'roll_ref',
     'lead_lag_diff_limit', 'glide_theta_ref', 'glide_gamma_ref', 'glide_alpha_w_ref',
-    'glide_bias_limit',
+    'glide_bias_limit', 'beat_section_phase', 'beat_rate_limit', 'beat_input_limit',
 })
 
 
@@ -250,6 +292,10 @@ def to_internal(values: Mapping) -> dict:
                 out[key] = bool(value)
             elif isinstance(default, str):
                 out[key] = str(value)
+            elif isinstance(default, tuple):
+                if isinstance(value, (str, bytes)) or not hasattr(value, '__iter__'):
+                    raise ValueError(f'{key} = {value!r}: must be a list of numbers')
+                out[key] = tuple(float(x) for x in value)
             else:
                 out[key] = float(value)
         else:
@@ -298,6 +344,14 @@ class ControllerState:
     roll_integral: float = 0.0
     glide_weight: float = 0.0          # 1 while gliding, fading to 0 after the switch
     last_t: float | None = None
+    # Per-beat feedback: the flap phase estimate int omega dt [rad] (the mean-phase part),
+    # the corrections at the start and the end of this beat's ramp, the beats seen.
+    cpg_phase: float = 0.0
+    mean_potential: float = 0.0        # mean phase potential of the last command's offsets
+    beat_elapsed: float | None = None  # CPG phase since the last section [rad]
+    beat_start: np.ndarray = field(default_factory=lambda: np.zeros(BEAT_INPUTS))
+    beat_target: np.ndarray = field(default_factory=lambda: np.zeros(BEAT_INPUTS))
+    beats: int = 0                     # sections passed
 
 
 class FlightController:
@@ -359,15 +413,17 @@ class FlightController:
             frequency = float(np.clip(frequency, s.frequency_min_hz, s.frequency_max_hz))
         st.frequency_hz = frequency
 
+        corr = self._beat_corrections(vs, 2.0 * math.pi * frequency * dt)
+
         # Eq. 19 (+ pitch-rate term): lead-lag/pitch phase difference.
-        delta32 = s.delta0 + float(np.clip(-s.k_theta * (theta - s.theta_ref) - s.k_q * q,
-                                           -s.delta32_limit, s.delta32_limit))
+        delta32 = s.delta0 + corr[0] + float(np.clip(
+            -s.k_theta * (theta - s.theta_ref) - s.k_q * q, -s.delta32_limit, s.delta32_limit))
         # Eq. 20: pitch-phase symmetry breaking, plus optional roll feedback.
-        asym = s.asym_delta - s.k_asym_phi * (phi - s.roll_ref) - s.k_asym_p * p
+        asym = s.asym_delta + corr[1] - s.k_asym_phi * (phi - s.roll_ref) - s.k_asym_p * p
         delta21 = s.delta_nominal - asym
         delta65 = s.delta_nominal + asym
         # Lead-lag amplitude breaking: yaw damping (+ roll terms beyond the paper).
-        d_ll = 0.0
+        d_ll = corr[2]
         if s.yaw_damping:
             d_ll += s.k_r * r
         if s.roll_hold:
@@ -408,6 +464,9 @@ class FlightController:
         }
         bias_by_joint = {f'{side}_{kind}': value for side in ('right', 'left')
                          for kind, value in biases.items()}
+        # Mean phase potential of these offsets (unwrapped; right flap 0): for the
+        # section estimate of the next tick (module doc).
+        st.mean_potential = (delta21 + delta65 + delta32) / 3.0
         offsets = {
             ('right_pitch', 'right_flap'): wrap_angle(delta21),
             ('right_lead_lag', 'right_flap'): wrap_angle(delta21 + delta32),
@@ -422,3 +481,42 @@ class FlightController:
             amplitudes_rad=amplitudes, biases_rad=bias_by_joint, phase_offsets_rad=offsets)
         self.last_command = command
         return command
+
+    def beat_section_estimate(self) -> float:
+        """The flap oscillator's phase estimate at this tick [rad], unwrapped (module doc)."""
+        return self.state.cpg_phase - self.state.mean_potential
+
+    def _beat_target(self, vs: VehicleState, last: np.ndarray) -> np.ndarray:
+        """c_n = -K [y_n - y*, c_{n-1}], limited in change per beat and in size."""
+        s = self.settings
+        y = np.concatenate([vs.velocity_frd_m_s, vs.euler_rad[:2], vs.rates_frd_rad_s])
+        xi = np.concatenate([y - np.asarray(s.beat_state_ref), last])
+        k = np.asarray(s.beat_gain).reshape(BEAT_INPUTS, BEAT_STATES + BEAT_INPUTS)
+        target = -(k @ xi)
+        if s.beat_rate_limit > 0.0:
+            target = last + np.clip(target - last, -s.beat_rate_limit, s.beat_rate_limit)
+        return np.clip(target, -s.beat_input_limit, s.beat_input_limit)
+
+    def _beat_corrections(self, vs: VehicleState, phase_step: float) -> np.ndarray:
+        """This tick's per-beat corrections (dDelta_0, d_asym, d_rho_ll) [rad].
+
+        A section is the tick nearest to the flap phase estimate crossing
+        beat_section_phase; there c_n = -K [y - y*, c_{n-1}] is set (rate- and size-
+        limited) and reached linearly by the end of the beat. phase_step: the CPG phase
+        this tick's command advances (2 pi f T_c)."""
+        s, st = self.settings, self.state
+        since = (self.beat_section_estimate() - s.beat_section_phase) % (2.0 * math.pi)
+        at_section = since < 0.5 * phase_step or since >= 2.0 * math.pi - 0.5 * phase_step
+        if at_section and (st.beat_elapsed is None or st.beat_elapsed > math.pi):
+            st.beats += 1
+            st.beat_elapsed = since if since < math.pi else since - 2.0 * math.pi
+            last = st.beat_target
+            target = self._beat_target(vs, last) if s.beat_feedback and s.mode == 'flapping' \
+                else np.zeros(BEAT_INPUTS)           # off: back to zero over the next beat
+            st.beat_start, st.beat_target = last, target
+        st.cpg_phase += phase_step
+        if st.beat_elapsed is None:
+            return np.zeros(BEAT_INPUTS)             # before the first section
+        w = min(max((st.beat_elapsed + phase_step) / (2.0 * math.pi), 0.0), 1.0)
+        st.beat_elapsed += phase_step
+        return st.beat_start + w * (st.beat_target - st.beat_start)

@@ -99,6 +99,11 @@ class FlightControllerNode(Node):
             elif isinstance(value, str):
                 self.declare_parameter(name, value, ParameterDescriptor(
                     description=f'flight mode: {" | ".join(MODES)}'))
+            elif isinstance(value, tuple):
+                self.declare_parameter(name, [float(x) for x in value], ParameterDescriptor(
+                    description=f'controller setting {name} ({len(value)} numbers, SI; '
+                                'docs/beat_feedback.md)',
+                    type=ParameterType.PARAMETER_DOUBLE_ARRAY))
             else:
                 lo, hi = RANGES.get(name, GENERIC_ANGLE_RANGE if name.endswith('_deg')
                                     else GENERIC_RANGE)
@@ -123,6 +128,10 @@ class FlightControllerNode(Node):
                 if isinstance(p.value, float) and not math.isfinite(p.value):
                     return SetParametersResult(
                         successful=False, reason=f'{p.name} = {p.value}: must be finite')
+                if not isinstance(p.value, (bool, str, int, float)) and not all(
+                        math.isfinite(x) for x in p.value):
+                    return SetParametersResult(
+                        successful=False, reason=f'{p.name}: every value must be finite')
                 changes[p.name] = p.value
         if not changes:
             return SetParametersResult(successful=True)

@@ -185,3 +185,85 @@ def test_ros_frames_pitch_up_and_heading():
     assert np.allclose(s.position_ned_m, [2.0, 1.0, -3.0])
     assert np.allclose(s.velocity_frd_m_s, [5.0, -0.5, -0.2])
     assert np.allclose(s.rates_frd_rad_s, [0.1, -0.2, -0.3])
+
+
+# -- per-beat state feedback (beyond the paper; docs/beat_feedback.md) ----------------------
+BEAT_F = 1.0 / 0.11          # 11 control ticks per beat
+
+
+def beat_settings(**kw):
+    k = np.zeros((3, 11))
+    k[0, 4] = -2.0            # dDelta_0 = +2 (pitch - pitch*)
+    k[1, 3] = 0.5             # d_asym = -0.5 (roll - roll*)
+    base = dict(frequency_hz=BEAT_F, hold_frequency=True, beat_feedback=True,
+                beat_gain=tuple(k.ravel()), yaw_damping=False, roll_hold=False,
+                delta0=D(-180.0))      # the potentials' mean 0, as the CPG's Table 1 start
+    base.update(kw)
+    return ControllerSettings(**base)
+
+
+def delta32_of(cmd):
+    d21, d31, _, _ = offsets(cmd)
+    return wrap(d31 - d21)
+
+
+def test_beat_feedback_acts_once_per_beat_and_ramps_over_it():
+    c = FlightController(beat_settings(), period_s=0.01)
+    d32, beats = [], []
+    for k in range(33):
+        # The pitch error is seen only at the sections (ticks 0, 11, 22): in between it
+        # moves, and the command must not follow it.
+        theta = D(1.0) if k in (0, 11, 22) else D(1.0 + 5.0 * math.sin(k))
+        d32.append(delta32_of(c.update(state(t=0.01 * k, theta=theta))))
+        beats.append(c.state.beats)
+    assert beats[0] == 1 and beats[10] == 1 and beats[11] == 2 and beats[22] == 3
+    corr = np.array(d32) - D(-180.0)
+    # c_1 = 2 deg reached linearly over the first beat: 1/11 of it at its first tick.
+    np.testing.assert_allclose(corr[:11], D(2.0) * np.arange(1, 12) / 11.0, atol=1e-12)
+    # c_2 = -K [y - y*, c_1] = 2 deg again (the gain on c_prev is 0): held.
+    np.testing.assert_allclose(corr[11:22], D(2.0), atol=1e-12)
+
+
+def test_beat_feedback_limits_and_switch_off():
+    c = FlightController(beat_settings(beat_rate_limit=D(0.5), beat_input_limit=D(1.2)),
+                         period_s=0.01)
+    ends = []
+    for k in range(44):
+        cmd = c.update(state(t=0.01 * k, theta=D(3.0)))     # wants +6 deg every beat
+        if k % 11 == 10:
+            ends.append(delta32_of(cmd) - D(-180.0))
+    # The section follows the CPG's phase estimate, which a correction c shifts by c / 3
+    # (the potentials' mean), so a ramp may end a little off the tick grid.
+    np.testing.assert_allclose(ends, np.radians([0.5, 1.0, 1.2, 1.2]), atol=D(0.01))
+    c.set_settings(c.settings.replace(beat_feedback=False))
+    for k in range(44, 55):
+        cmd = c.update(state(t=0.01 * k, theta=D(3.0)))
+    assert delta32_of(cmd) == pytest.approx(D(-180.0), abs=D(0.01))   # back to 0 in a beat
+
+
+def test_beat_feedback_lateral_and_amplitude_channels():
+    k = np.zeros((3, 11))
+    k[1, 3] = 0.5
+    k[2, 7] = -0.1
+    c = FlightController(beat_settings(beat_gain=tuple(k.ravel())), period_s=0.01)
+    for i in range(11):
+        cmd = c.update(state(t=0.01 * i, phi=D(4.0), r=0.2))
+    d21, d31, d65, d75 = offsets(cmd)
+    asym = -0.5 * D(4.0)
+    assert wrap(d65 - d21) == pytest.approx(2 * asym, abs=1e-12)            # Eq. 20 sign
+    a = cmd.amplitudes_rad
+    assert a['right_lead_lag'] - a['left_lead_lag'] == pytest.approx(2 * 0.02, abs=1e-12)
+
+
+def test_beat_settings_are_checked_and_read_from_lists():
+    with pytest.raises(ValueError, match='beat_gain: 5 values; must be 33'):
+        ControllerSettings(beat_gain=(0.0,) * 5)
+    with pytest.raises(ValueError, match='beat_state_ref'):
+        ControllerSettings(beat_state_ref=(math.nan,) * 8)
+    s = ControllerSettings.from_mapping({'beat_state_ref': [1, 2, 3, 4, 5, 6, 7, 8],
+                                         'beat_section_phase_deg': 90.0})
+    assert s.beat_state_ref == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
+    assert s.beat_section_phase == pytest.approx(math.pi / 2)
+    assert to_people(s)['beat_section_phase_deg'] == pytest.approx(90.0)
+    with pytest.raises(ValueError, match='list of numbers'):
+        to_internal({'beat_gain': 'fast'})

@@ -141,6 +141,19 @@ def ground_contact(log: FlightLog, ground_altitude_m: float | None = None) -> di
     return {'contact': t_c is not None, 't_contact_s': t_c, 'termination': term}
 
 
+def sync_residual(log: FlightLog, t0: float, t1: float) -> dict:
+    """Largest and rms |synchronization error| over every edge, cpg_state samples in
+    [t0, t1] (Section III, Fig. 6b: first element of x_i - R(Delta_ij) rho_i/rho_j x_j)."""
+    if not len(log.cpg_t) or not log.sync_errors.size:
+        return {}
+    m = (log.cpg_t >= t0) & (log.cpg_t <= t1)
+    if not np.any(m):
+        return {}
+    e = np.abs(log.sync_errors[m])
+    return _with_deg({'sync_max_abs_rad': float(e.max()),
+                      'sync_rms_rad': float(np.sqrt(np.mean(e * e)))})
+
+
 def summary(log: FlightLog, windows: dict | None = None, ground_altitude_m: float | None = None,
             final_window_s: float = 1.0) -> dict:
     """A flight's metrics as one JSON-friendly dict (SI and _deg).
@@ -159,6 +172,7 @@ def summary(log: FlightLog, windows: dict | None = None, ground_altitude_m: floa
         w.update(_with_deg({'mean_yaw_rate_rad_s': mean_yaw_rate(log, t0, t1),
                             'max_abs_body_aoa_rad': max_abs_body_aoa(log, t0, t1)}))
         w['altitude_gain_m'] = altitude_gain(log, t0, t1)
+        w.update(sync_residual(log, t0, t1))
         w['window_s'] = [float(t0), float(t1)]
         out[name] = w
     return out

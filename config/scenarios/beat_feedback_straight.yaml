@@ -1,0 +1,46 @@
+# Straight flapping flight handed over from Eq. 19 to per-beat state feedback
+# (beyond the paper; docs/beat_feedback.md). Once per wingbeat, at a fixed CPG phase,
+# the body state sets corrections of Delta_0, of the Eq. 20 asymmetry and of the
+# lead-lag amplitude difference, each moved linearly over the beat, so the offsets the
+# CPG follows change slowly; Eq. 19's per-tick feedback swings Delta_32 by ~54 deg
+# within every beat, which no coupled oscillators follow within 0.2 deg.
+name: beat_feedback_straight
+duration_s: 20.0
+# Near the straight orbit of the committed Eq. 19 gains (config/flight_controller.yaml),
+# rolled 5 deg, so that the lateral loop has something to do.
+initial_state:
+  position_ned_m: [0.0, 0.0, -100.0]
+  velocity_body_m_s: [5.74, 0.0, 0.54]
+  euler_deg: [5.0, 17.5, 0.0]
+  omega_body_rad_s: [0.0, -4.11, 0.0]
+settings:
+  mode: flapping
+  frequency_hz: 9.090909090909092
+  hold_frequency: true
+  # From `python -m cpg_bringup.gains.beat_lqr` (a discrete LQR on the linearized
+  # wingbeat map at the constant-offset orbit, R = 10 I; its delta0_deg and the
+  # per-tick laws off are set at the handover below).
+  beat_section_phase_deg: -10.552250
+  beat_rate_limit_deg: 0.0
+  beat_input_limit_deg: 10.0
+  beat_state_ref: [5.81997405, 0, 0.44453692, 0, 0.360868181, 0, -2.49417251, 0]
+  # K: rows delta0, asym, lead_lag_diff; columns u v w roll pitch p q r, then the last
+  # beat's 3 corrections.
+  beat_gain: [0.280857926, 0, -0.126224318, 0, -0.399442267, 0, -0.115244503, 0, 0.82990552, 0, 0,
+              0, 0.0906269615, 0, 0.572260651, 0, 0.00501872509, 0, -0.00455344889, 0, 0.259310318, -0.168061418,
+              0, -0.042040863, 0, -0.777444439, 0, -0.00479691185, 0, 0.010693236, 0, 0.123135177, 0.348126572]
+timeline:
+  # The handover: per-beat feedback on, the per-tick laws ramped out over 5 beats
+  # (a switch would jump the offsets by up to 30 deg) and Delta_0 to the orbit's.
+  - {t: 2.0, label: per-beat feedback, set: {beat_feedback: true}}
+  - {t: 2.0, ramp_s: 0.55, set: {k_theta: 0.0, k_q: 0.0, delta0_deg: -147.334556, k_r: 0.0,
+                                 k_phi: 0.0, k_p: 0.0, k_asym_phi: 0.0, k_asym_p: 0.0}}
+  - {t: 2.55, set: {yaw_damping: false, roll_hold: false}}
+  # Offsets that vary: a longitudinal push (Delta_0 + 0.5 deg for 2 s) and a lateral
+  # push (the Eq. 20 asymmetry 1 deg for 2 s), each taken out again by the per-beat
+  # loop. (The regulator has no integral action: a lasting Delta_0 offset d settles
+  # with a correction of about -7.7 d, docs/beat_feedback.md.)
+  - {t: 8.0, label: longitudinal push, ramp_s: 1.0, set: {delta0_deg: -146.834556}}
+  - {t: 10.0, ramp_s: 1.0, set: {delta0_deg: -147.334556}}
+  - {t: 14.0, label: lateral push, ramp_s: 1.0, set: {asym_delta_deg: 1.0}}
+  - {t: 16.0, ramp_s: 1.0, set: {asym_delta_deg: 0.0}}

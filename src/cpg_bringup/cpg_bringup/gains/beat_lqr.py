@@ -1,0 +1,245 @@
+"""Per-beat state feedback designed by a discrete LQR on the wingbeat map (beyond the paper).
+
+Eq. 19 feeds the body pitch and pitch rate into the lead-lag offsets at every control
+tick, and the body pitches +-4 deg and +-250 deg/s within each beat, so the offsets the
+CPG is given swing by tens of degrees at the flapping frequency and the coupled
+oscillators cannot follow them (docs/gain_search.md, section 4). Here the feedback acts
+once per wingbeat instead (`ControllerSettings.beat_feedback`): at the Poincare section
+the body state y_n sets three corrections c_n = (dDelta_0, d_asym, d_rho_ll), reached
+linearly over the beat, so the offsets move by at most a few degrees per beat.
+
+The design, all in one process:
+
+1. the flapping orbit with the per-tick laws of the given settings (default: the
+   committed straight gains) as a starting point; Delta_0 set to the mean Delta_32 over
+   its beat and those laws switched off (`--keep-laws` keeps them);
+2. the orbit with constant offsets (c = 0) by Newton shooting on the map
+   z_{n+1} = F(z_n, c_{n-1}, c_n) (z: the LoopMap state, body and CPG);
+3. A = dF/dz, B_prev = dF/dc_{n-1}, B = dF/dc_n by central differences; the augmented
+   system xi_n = (z_n - z*, c_{n-1}) has A_a = [[A, B_prev], [0, 0]], B_a = [[B], [I]];
+4. K from the discrete algebraic Riccati equation on (A_a / rho, B_a / rho) with
+   rho = `--discount` slightly above 1, because the CPG's common phase is a multiplier
+   of exactly 1 that no input moves (the plain DARE has no stabilizing solution then);
+   the closed loop's other multipliers come out well inside 1 anyway;
+5. only the body columns of K and those of c_{n-1} are kept (the controller measures the
+   body, not the CPG); the multipliers of A_a - B_a K_body are printed beside the full
+   state feedback's, and the nonlinear loop is flown from perturbed states.
+
+Measured (docs/beat_feedback.md): open loop |mu| 2.53 (longitudinal) and 1.11 (lateral);
+with K_body every multiplier but the phase's inside 0.87.
+
+Run:  python -m cpg_bringup.gains.beat_lqr [--r 10] [--write config/scenarios/x.yaml]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+
+import numpy as np
+import scipy.linalg
+
+from cpg_controller.controller import (BEAT_INPUTS, BEAT_STATES, ControllerSettings,
+                                       FlightController)
+
+from ..stability.floquet import find_periodic_orbit, monodromy
+from ..stability.loop_map import LoopMap
+from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, describe
+
+# The per-tick laws the per-beat design replaces (set to 0 / off unless --keep-laws).
+PER_TICK_LAWS = dict(k_theta=0.0, k_q=0.0, yaw_damping=False, roll_hold=False)
+
+
+class _Injected(FlightController):
+    """The controller with the section's target given (the map's input), not computed."""
+
+    def __init__(self, settings, period_s, target):
+        super().__init__(settings, period_s)
+        self._injected = np.asarray(target, float)
+
+    def _beat_target(self, vs, last):
+        return self._injected
+
+
+class BeatMap:
+    """F(z, c_prev, c): one wingbeat of the closed loop from the section state z (LoopMap
+    coordinates), the corrections ramping from c_prev to c through the controller's own
+    per-beat law (the section at the map's first tick)."""
+
+    def __init__(self, settings: ControllerSettings, vehicle=None):
+        self.map = LoopMap(settings.replace(beat_feedback=True), vehicle=vehicle)
+        self.size = self.map.size
+
+    @property
+    def settings(self) -> ControllerSettings:
+        return self.map.settings
+
+    def __call__(self, z, c_prev, c) -> np.ndarray:
+        P = self.map
+        P._load(z)
+        loop = P.loop
+        ctl = _Injected(P.settings, loop.options.control_period_s, c)
+        ctl.state.beat_target = np.asarray(c_prev, float)
+        # The phase estimate on the section at the first tick.
+        ctl.state.cpg_phase = P.settings.beat_section_phase
+        loop.controller = ctl
+        for _ in range(P.ticks):
+            loop.step_tick()
+            if loop.event is not None:
+                return np.full(P.size, np.nan)
+        return P._read()
+
+    def potentials(self) -> np.ndarray:
+        """Phase potentials of the last command's offsets, per CPG joint [rad]."""
+        P = self.map
+        cpg = P.loop.cpg
+        offs = cpg.parameters.validate_for(cpg.graph)
+        return cpg.graph.potentials(offs)
+
+
+@dataclasses.dataclass
+class Design:
+    settings: ControllerSettings     # with beat_feedback on and the designed gain
+    z_star: np.ndarray
+    orbit_residual: float
+    open_loop: np.ndarray            # |multipliers| of A, largest first
+    closed_full: np.ndarray          # of A_a - B_a K (full state)
+    closed_body: np.ndarray          # of A_a - B_a K_body (what the controller does)
+    gain_full: np.ndarray
+
+
+def _sorted_abs(m):
+    return np.sort(np.abs(np.linalg.eigvals(m)))[::-1]
+
+
+def start_settings(overrides: dict | None = None) -> ControllerSettings:
+    """The committed straight-flight settings (floquet_design), with overrides."""
+    base = ControllerSettings.from_mapping(dict(SLOW_TRIM, **STRAIGHT_GAINS))
+    return ControllerSettings.from_mapping(overrides or {}, base=base)
+
+
+def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, .1, .1, .1),
+           q_cpg: float = 1e-3, q_input: float = 1.0, discount: float = 1.02,
+           keep_laws: bool = False, rate_limit_deg: float = 0.0, log=print) -> Design:
+    t0 = time.time()
+    P = LoopMap(start)
+    z = P.settle(beats=60)
+    if not np.all(np.isfinite(z)):
+        raise RuntimeError('the start settings do not settle to a flapping orbit')
+    # Mean Delta_32 over the start orbit's beat: the constant-offset orbit's Delta_0.
+    P._load(z)
+    d32 = []
+    for _ in range(P.ticks):
+        P.loop.step_tick()
+        o = P.loop.last_command.phase_offsets_rad
+        d32.append(o[('right_lead_lag', 'right_flap')] - o[('right_pitch', 'right_flap')])
+    d32 = np.unwrap(d32)
+    log(f'start orbit: {describe(z)}; Delta_32 {math.degrees(d32.mean()):.2f} deg '
+        f'(within the beat {math.degrees(d32.min()):.1f} .. {math.degrees(d32.max()):.1f})')
+    settings = start.replace(delta0=float(d32.mean()), beat_feedback=True,
+                             beat_gain=(0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS)),
+                             beat_rate_limit=math.radians(rate_limit_deg))
+    if not keep_laws:
+        settings = settings.replace(**PER_TICK_LAWS)
+    F = BeatMap(settings)
+    zero = np.zeros(BEAT_INPUTS)
+    orbit = find_periodic_orbit(lambda x: F(x, zero, zero), z, F.map.default_eps(), tol=1e-8,
+                                max_iter=20)
+    zs = orbit.x
+    log(f'constant-offset orbit: {describe(zs)}; {orbit.message} ({time.time() - t0:.1f} s)')
+    eps = F.map.default_eps()
+    A = monodromy(lambda x: F(x, zero, zero), zs, eps)
+    e = 1e-4
+    b_prev = np.column_stack([(F(zs, d, zero) - F(zs, -d, zero)) / (2 * e)
+                              for d in np.eye(BEAT_INPUTS) * e])
+    b_now = np.column_stack([(F(zs, zero, d) - F(zs, zero, -d)) / (2 * e)
+                             for d in np.eye(BEAT_INPUTS) * e])
+    n = zs.size
+    Aa = np.block([[A, b_prev], [np.zeros((BEAT_INPUTS, n + BEAT_INPUTS))]])
+    Ba = np.vstack([b_now, np.eye(BEAT_INPUTS)])
+    Q = np.diag(np.concatenate([np.asarray(q_body, float), np.full(n - BEAT_STATES, q_cpg),
+                                np.full(BEAT_INPUTS, q_input)]))
+    R = np.eye(BEAT_INPUTS) * r
+    X = scipy.linalg.solve_discrete_are(Aa / discount, Ba / discount, Q, R)
+    Bd, Ad = Ba / discount, Aa / discount
+    K = np.linalg.solve(R + Bd.T @ X @ Bd, Bd.T @ X @ Ad)
+    # Left-right symmetry decouples the longitudinal and the lateral entries; what is
+    # left of the cross terms is finite-difference noise (1e-11 here): zero it.
+    K[np.abs(K) < 1e-8 * np.abs(K).max()] = 0.0
+    K_body = np.hstack([K[:, :BEAT_STATES], K[:, n:]])
+    K_body_full = K.copy()
+    K_body_full[:, BEAT_STATES:n] = 0.0
+    # The section's phase estimate (controller doc): the flap phase at z* plus the mean
+    # deviation of the oscillators' relative phases from the commanded potentials.
+    F(zs, zero, zero)
+    phi = F.potentials()
+    x = zs[BEAT_STATES:].reshape(-1, 2)
+    theta = np.arctan2(x[:, 1], x[:, 0])
+    dev = (theta - theta[0] - phi + math.pi) % (2 * math.pi) - math.pi
+    section = float(theta[0] + dev.mean())
+    out = settings.replace(beat_gain=tuple(float(v) for v in K_body.ravel()),
+                           beat_state_ref=tuple(float(v) for v in zs[:BEAT_STATES]),
+                           beat_section_phase=section)
+    d = Design(out, zs, orbit.residual, _sorted_abs(A), _sorted_abs(Aa - Ba @ K),
+               _sorted_abs(Aa - Ba @ K_body_full), K)
+    log(f'open loop |mu|: {np.round(d.open_loop[:6], 3)}')
+    log(f'full state feedback |mu|: {np.round(d.closed_full[:6], 3)}')
+    log(f'body feedback (the controller) |mu|: {np.round(d.closed_body[:6], 3)} '
+        f'({time.time() - t0:.1f} s)')
+    return d
+
+
+def settings_yaml(d: Design) -> str:
+    """The designed settings as a scenario `settings:` block (people's units)."""
+    s = d.settings
+    lines = ['  frequency_hz: %r' % s.frequency_hz, '  hold_frequency: true',
+             '  delta0_deg: %.6f' % math.degrees(s.delta0)]
+    for k in ('k_theta', 'k_q'):
+        lines.append(f'  {k}: {getattr(s, k)!r}')
+    lines += [f'  yaw_damping: {str(s.yaw_damping).lower()}',
+              f'  roll_hold: {str(s.roll_hold).lower()}', '  beat_feedback: true',
+              '  beat_section_phase_deg: %.6f' % math.degrees(s.beat_section_phase),
+              '  beat_rate_limit_deg: %.6f' % math.degrees(s.beat_rate_limit),
+              '  beat_input_limit_deg: %.6f' % math.degrees(s.beat_input_limit),
+              '  beat_state_ref: [%s]' % ', '.join('%.9g' % (v if abs(v) > 1e-9 else 0.0)
+                                                   for v in s.beat_state_ref),
+              '  # K: rows delta0, asym, lead_lag_diff; columns u v w roll pitch p q r, '
+              'then the last beat\'s 3 corrections']
+    k = np.asarray(s.beat_gain).reshape(BEAT_INPUTS, -1)
+    lines.append('  beat_gain: [' + ',\n              '.join(
+        ', '.join('%.9g' % v for v in row) for row in k) + ']')
+    return '\n'.join(lines) + '\n'
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='python -m cpg_bringup.gains.beat_lqr',
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument('--r', type=float, default=10.0, help='input weight R = r I')
+    ap.add_argument('--discount', type=float, default=1.02)
+    ap.add_argument('--keep-laws', action='store_true',
+                    help="keep the start settings' per-tick laws (Eq. 19 etc.) in the loop")
+    ap.add_argument('--rate-limit-deg', type=float, default=0.0,
+                    help='beat_rate_limit of the designed settings [deg per beat]; 0: none')
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help='override a start setting (people units), e.g. coupling_gain=150')
+    ap.add_argument('--write', default=None, help='write the settings block to this file')
+    a = ap.parse_args(argv)
+    over = {}
+    for item in a.set:
+        name, _, value = item.partition('=')
+        over[name] = value.lower() == 'true' if value.lower() in ('true', 'false') \
+            else float(value)
+    d = design(start_settings(over), r=a.r, discount=a.discount, keep_laws=a.keep_laws,
+               rate_limit_deg=a.rate_limit_deg)
+    text = settings_yaml(d)
+    print(text, end='')
+    if a.write:
+        with open(a.write, 'w', encoding='utf-8') as f:
+            f.write(text)
+        print(f'written to {a.write}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
