@@ -54,3 +54,14 @@ def test_list_shows_descriptions(controller):
 def test_missing_node_is_one_line():
     r = cpg_param('--timeout', '2', 'get', 'nobody_here', 'x')
     assert r.returncode != 0 and 'not found' in r.stderr and 'Traceback' not in r.stderr
+
+
+def test_array_settings_set_and_refused_while_running(controller):
+    """The per-beat gains are double arrays: set whole, checked for length and NaN."""
+    r = cpg_param('set', 'flight_controller', 'beat_state_ref',
+                  '[5.8, 0, 0.44, 0, 0.36, 0, -2.5, 0]')
+    assert r.returncode == 0, r.stderr
+    r = cpg_param('get', 'flight_controller', 'beat_state_ref')
+    assert r.stdout.startswith('beat_state_ref = [5.8, 0.0, 0.44, 0.0, 0.36, 0.0, -2.5, 0.0]')
+    r = cpg_param('set', 'flight_controller', 'beat_gain', '[1.0, 2.0]')
+    assert r.returncode == 1 and 'must be 33 finite numbers' in r.stderr

@@ -125,7 +125,7 @@ def _deg(x: float) -> float:
 
 
 BEAT_STATES = 8      # u, v, w, roll, pitch, p, q, r at the section
-BEAT_INPUTS = 3      # corrections of Delta_0, the Eq. 20 asymmetry, the lead-lag amplitude difference
+BEAT_INPUTS = 3      # corrections: Delta_0, the Eq. 20 asymmetry, the lead-lag amplitude difference
 BEAT_STATE_NAMES = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
 BEAT_INPUT_NAMES = ('delta0', 'asym', 'lead_lag_diff')
 
@@ -196,7 +196,8 @@ class ControllerSettings:
     # Per-beat state feedback on the Poincare section (beyond the paper).
     beat_feedback: bool = False
     beat_gain: tuple = (0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS))  # K, row-major
-    beat_state_ref: tuple = (0.0,) * BEAT_STATES   # y*: u, v, w [m/s], roll, pitch [rad], p, q, r [rad/s]
+    # y* = u, v, w [m/s], roll, pitch [rad], p, q, r [rad/s] of the orbit at the section.
+    beat_state_ref: tuple = (0.0,) * BEAT_STATES
     beat_section_phase: float = 0.0    # flap phase estimate at the section [rad]
     beat_rate_limit: float = 0.0       # largest change of a correction per beat [rad]; 0: none
     beat_input_limit: float = _deg(10.0)  # largest |correction| [rad]
