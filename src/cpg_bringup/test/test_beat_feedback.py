@@ -85,3 +85,10 @@ def test_eq19_in_the_same_flight_leaves_large_errors(log):
     assert np.degrees(np.abs(log.sync_errors[before])).max() > 5.0
     beat = (log.param_t > 1.0) & (log.param_t < 1.11)
     assert np.ptp(np.degrees(log.delta32[beat])) > 20.0
+
+
+def test_figure_reports_the_largest_error_after_the_handover(log, tmp_path):
+    worst = beat_lqr.flight_figure(log, tmp_path / 'beat.png', handover_s=HANDOVER_DONE_S)
+    after = log.cpg_t >= HANDOVER_DONE_S
+    assert worst == pytest.approx(np.degrees(np.abs(log.sync_errors[after])).max())
+    assert (tmp_path / 'beat.png').stat().st_size > 10_000

@@ -212,6 +212,35 @@ def settings_yaml(d: Design) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def flight_figure(log, path, handover_s: float = 4.0) -> list:
+    """The flight's synchronization errors (log scale), Delta_32 and attitude; returns the
+    per-window largest errors [(t0, t1, deg)] it prints in the title."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    e = np.degrees(np.abs(log.sync_errors)).max(axis=1)
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    ax[0].semilogy(log.cpg_t, np.maximum(e, 1e-6), lw=0.8, color='C3')
+    ax[0].axhline(0.2, color='k', ls='--', lw=0.8, label='0.2 deg (the paper)')
+    ax[0].axvspan(0.0, handover_s, color='0.9', label='Eq. 19 per tick, then the handover')
+    ax[0].set_ylabel('largest |sync error| [deg]')
+    ax[0].legend(loc='upper right', fontsize=8)
+    ax[1].plot(log.param_t, np.degrees(np.unwrap(log.delta32)), lw=0.8)
+    ax[1].set_ylabel('commanded Delta_32 [deg]')
+    ax[2].plot(log.t, np.degrees(log.euler[:, 0]), lw=0.8, label='roll')
+    ax[2].plot(log.t, np.degrees(log.euler[:, 1]), lw=0.8, label='pitch')
+    ax[2].set_ylabel('[deg]')
+    ax[2].set_xlabel('t [s]')
+    ax[2].legend(loc='upper right', fontsize=8)
+    after = log.cpg_t >= handover_s
+    worst = float(e[after].max()) if np.any(after) else float('nan')
+    ax[0].set_title(f'per-beat feedback from {handover_s:g} s: largest sync error {worst:.3f} deg')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return worst
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='python -m cpg_bringup.gains.beat_lqr',
                                  description=__doc__.splitlines()[0])
@@ -224,7 +253,22 @@ def main(argv=None) -> int:
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                     help='override a start setting (people units), e.g. coupling_gain=150')
     ap.add_argument('--write', default=None, help='write the settings block to this file')
+    ap.add_argument('--figure', default=None, metavar='PNG',
+                    help='instead of designing: fly config/scenarios/beat_feedback_straight.yaml '
+                         'in one process and plot its synchronization errors')
     a = ap.parse_args(argv)
+    if a.figure:
+        from cpg_controller.scenario import load_scenario
+
+        from ..main_job import fly_in_process
+        from .flight_metrics import config_dir
+        cfg = config_dir()
+        log, wall = fly_in_process(load_scenario(cfg / 'scenarios' /
+                                                 'beat_feedback_straight.yaml'), cfg)
+        worst = flight_figure(log, a.figure)
+        print(f'flown {log.t[-1]:.1f} s in {wall:.1f} s wall; largest sync error after the '
+              f'handover {worst:.3f} deg; figure {a.figure}')
+        return 0
     over = {}
     for item in a.set:
         name, _, value = item.partition('=')
