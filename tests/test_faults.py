@@ -465,7 +465,7 @@ INVALID = {
         (P('scenario_file', value='/tmp/other.yaml'), 'read-only'),
         (P('amp_flap_deg', value=100.0), 'range'),
         (P('yaw_damping', value='yes'), 'type'),
-        (P('beat_gain', value=[0.1] * 5), 'must be 33 finite numbers'),
+        (P('beat_gain', value=[0.1] * 5), 'must be 48 finite numbers'),
         (P('beat_state_ref', value=[math.nan] * 8), 'finite'),
         (P('beat_rate_limit_deg', value=-1.0), ''),
     ],

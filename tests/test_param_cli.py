@@ -64,4 +64,4 @@ def test_array_settings_set_and_refused_while_running(controller):
     r = cpg_param('get', 'flight_controller', 'beat_state_ref')
     assert r.stdout.startswith('beat_state_ref = [5.8, 0.0, 0.44, 0.0, 0.36, 0.0, -2.5, 0.0]')
     r = cpg_param('set', 'flight_controller', 'beat_gain', '[1.0, 2.0]')
-    assert r.returncode == 1 and 'must be 33 finite numbers' in r.stderr
+    assert r.returncode == 1 and 'must be 48 finite numbers' in r.stderr

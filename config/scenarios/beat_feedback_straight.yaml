@@ -1,9 +1,10 @@
 # Straight flapping flight handed over from Eq. 19 to per-beat state feedback
 # (beyond the paper; docs/beat_feedback.md). Once per wingbeat, at a fixed CPG phase,
-# the body state sets corrections of Delta_0, of the Eq. 20 asymmetry and of the
-# lead-lag amplitude difference, each moved linearly over the beat, so the offsets the
-# CPG follows change slowly; Eq. 19's per-tick feedback swings Delta_32 by ~54 deg
-# within every beat, which no coupled oscillators follow within 0.2 deg.
+# the body state sets corrections of Delta_0, of the Eq. 20 asymmetry, of the lead-lag
+# amplitude difference and of the wings' Delta_32 difference, each moved linearly over
+# the beat, so the offsets the CPG follows change slowly; Eq. 19's per-tick feedback
+# swings Delta_32 by ~54 deg within every beat, which no coupled oscillators follow
+# within 0.2 deg.
 name: beat_feedback_straight
 duration_s: 20.0
 # Near the straight orbit of the committed Eq. 19 gains (config/flight_controller.yaml),
@@ -18,17 +19,20 @@ settings:
   frequency_hz: 9.090909090909092
   hold_frequency: true
   # From `python -m cpg_bringup.gains.beat_lqr` (a discrete LQR on the linearized
-  # wingbeat map at the constant-offset orbit, R = 10 I; its delta0_deg and the
+  # wingbeat map at the constant-offset orbit, R = 10 I, 4 inputs; its delta0_deg and the
   # per-tick laws off are set at the handover below).
   beat_section_phase_deg: -10.552250
   beat_rate_limit_deg: 0.0
   beat_input_limit_deg: 10.0
   beat_state_ref: [5.81997405, 0, 0.44453692, 0, 0.360868181, 0, -2.49417251, 0]
-  # K: rows delta0, asym, lead_lag_diff; columns u v w roll pitch p q r, then the last
-  # beat's 3 corrections.
-  beat_gain: [0.280857926, 0, -0.126224318, 0, -0.399442267, 0, -0.115244503, 0, 0.82990552, 0, 0,
-              0, 0.0906269615, 0, 0.572260651, 0, 0.00501872509, 0, -0.00455344889, 0, 0.259310318, -0.168061418,
-              0, -0.042040863, 0, -0.777444439, 0, -0.00479691185, 0, 0.010693236, 0, 0.123135177, 0.348126572]
+  beat_input_ref: [0, 0, 0, 0]
+  # K: rows delta0, asym, lead_lag_diff, lead_lag_phase_diff (the last beyond Eq. 18:
+  # the two wings' Delta_32 apart); columns u v w roll pitch p q r, then the last beat's
+  # 4 corrections.
+  beat_gain: [0.280857926, 0, -0.126224318, 0, -0.399442267, 0, -0.115244503, 0, 0.82990552, 0, 0, 0,
+              0, 0.0474507599, 0, 0.199349274, 0, 0.000758179354, 0, -0.00453767476, 0, 0.13584305, -0.136803743, -0.0173164541,
+              0, 0.0113569117, 0, -0.315032999, 0, 0.000587458513, 0, 0.0109557648, 0, 0.280914157, 0.313682923, 0.0375982008,
+              0, -0.104455108, 0, -0.946320182, 0, -0.0132689342, 0, -0.00682549537, 0, -0.426671659, -0.030443342, 0.187466623]
 timeline:
   # The handover: per-beat feedback on, the per-tick laws ramped out over 5 beats
   # (a switch would jump the offsets by up to 30 deg) and Delta_0 to the orbit's.

@@ -37,7 +37,7 @@ def test_design_stabilizes_the_constant_offset_orbit(design):
     phase = np.argmin(np.abs(design.closed_body - 1.0))
     assert abs(design.closed_body[phase] - 1.0) < 1e-3
     assert np.max(np.delete(design.closed_body, phase)) < 0.9
-    k = np.asarray(design.settings.beat_gain).reshape(3, 11)
+    k = np.asarray(design.settings.beat_gain).reshape(4, 12)
     # Left-right symmetry: the longitudinal correction sees no lateral state and back.
     assert np.all(k[0, [1, 3, 5, 7]] == 0.0) and np.all(k[1:, [0, 2, 4, 6]] == 0.0)
 
@@ -92,3 +92,18 @@ def test_figure_reports_the_largest_error_after_the_handover(log, tmp_path):
     after = log.cpg_t >= HANDOVER_DONE_S
     assert worst == pytest.approx(np.degrees(np.abs(log.sync_errors[after])).max())
     assert (tmp_path / 'beat.png').stat().st_size > 10_000
+
+
+def test_a_banked_constant_offset_orbit_and_its_gain(design):
+    """The turn tools (not yet flown, docs/beat_feedback.md): a banked orbit with the roll
+    and heading rate asked for, held by constant corrections, stabilized by its LQR."""
+    path = beat_lqr.turn_path(design, math.radians(8.0), math.radians(18.0), steps=1,
+                              log=lambda m: None)
+    wp = path[0]
+    assert wp.residual < 2e-3
+    assert math.degrees(wp.z_star[3]) == pytest.approx(8.0, abs=0.05)
+    # The yaw comes from the wings' Delta_32 difference (beyond Eq. 18) and the roll from
+    # the Eq. 20 asymmetry, both of the turn's sign.
+    assert wp.c_star[3] > math.radians(1.0) and wp.c_star[1] > math.radians(0.5)
+    phase = np.argmin(np.abs(wp.closed_body - 1.0))
+    assert np.max(np.delete(wp.closed_body, phase)) < 0.9

@@ -35,11 +35,12 @@ Laws (each gain is a field of `ControllerSettings`; angles in rad):
 
 * Beyond the paper, per-beat state feedback (`beat_feedback`, docs/beat_feedback.md):
   once per wingbeat, at a fixed phase of the CPG (the Poincare section), the body
-  state y = (u, v, w, roll, pitch, p, q, r) sets three corrections
-  c = (dDelta_0, d_asym, d_rho_ll), added to Delta_0 of Eq. 19, delta of Eq. 20 and
-  the lead-lag amplitude difference:
+  state y = (u, v, w, roll, pitch, p, q, r) sets four corrections
+  c = (dDelta_0, d_asym, d_rho_ll, dDelta_32), added to Delta_0 of Eq. 19, delta of
+  Eq. 20, the lead-lag amplitude difference and (beyond Eq. 18) half the difference of
+  the two wings' Delta_32:
 
-      c_n = -K [y_n - y*, c_{n-1}]        (K: 3 x 11, `beat_gain`, row-major)
+      c_n = c* - K [y_n - y*, c_{n-1} - c*]     (K: 4 x 12, `beat_gain`, row-major)
 
   each moved linearly over the beat from c_{n-1} to c_n (rate- and size-limited),
   so the offsets the CPG is given change slowly instead of within every beat. K
@@ -125,9 +126,11 @@ def _deg(x: float) -> float:
 
 
 BEAT_STATES = 8      # u, v, w, roll, pitch, p, q, r at the section
-BEAT_INPUTS = 3      # corrections: Delta_0, the Eq. 20 asymmetry, the lead-lag amplitude difference
+# Corrections: Delta_0, the Eq. 20 asymmetry, the lead-lag amplitude difference, and the
+# lead-lag phase difference between the wings (Delta_32 of the right wing minus the left's, / 2).
+BEAT_INPUTS = 4
 BEAT_STATE_NAMES = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
-BEAT_INPUT_NAMES = ('delta0', 'asym', 'lead_lag_diff')
+BEAT_INPUT_NAMES = ('delta0', 'asym', 'lead_lag_diff', 'lead_lag_phase_diff')
 
 
 def wrap_angle(x: float) -> float:
@@ -198,9 +201,10 @@ class ControllerSettings:
     beat_gain: tuple = (0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS))  # K, row-major
     # y* = u, v, w [m/s], roll, pitch [rad], p, q, r [rad/s] of the orbit at the section.
     beat_state_ref: tuple = (0.0,) * BEAT_STATES
+    beat_input_ref: tuple = (0.0,) * BEAT_INPUTS   # c* of the orbit [rad]
     beat_section_phase: float = 0.0    # flap phase estimate at the section [rad]
     beat_rate_limit: float = 0.0       # largest change of a correction per beat [rad]; 0: none
-    beat_input_limit: float = _deg(10.0)  # largest |correction| [rad]
+    beat_input_limit: float = _deg(10.0)  # largest |c - c*| [rad]
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -230,15 +234,17 @@ class ControllerSettings:
                 f'split_cycle_delta_rad_s = {self.split_cycle_delta_rad_s}: must be in '
                 f'[0, omega/2) = [0, {omega / 2.0:.3f}) rad/s (Eq. 3 needs omega - 2 delta > 0)')
         sizes = {'beat_gain': BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS),
-                 'beat_state_ref': BEAT_STATES}
+                 'beat_state_ref': BEAT_STATES, 'beat_input_ref': BEAT_INPUTS}
         for name, size in sizes.items():
             value = getattr(self, name)
             if len(value) != size or not all(math.isfinite(x) for x in value):
                 raise ValueError(
                     f'{name}: {len(value)} values; must be {size} finite numbers ('
-                    + ('3 rows (delta0, asym, lead_lag_diff) x 11 columns (u v w roll pitch p q '
-                       'r and the 3 corrections of the last beat), row-major'
-                       if name == 'beat_gain' else 'u v w [m/s], roll pitch [rad], p q r [rad/s]')
+                    + {'beat_gain': '4 rows (delta0, asym, lead_lag_diff, lead_lag_phase_diff) '
+                                    'x 12 columns (u v w roll pitch p q r and the 4 corrections '
+                                    'of the last beat), row-major',
+                       'beat_state_ref': 'u v w [m/s], roll pitch [rad], p q r [rad/s]',
+                       'beat_input_ref': 'the 4 corrections of the orbit [rad]'}[name]
                     + ')')
         for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
                      'beat_rate_limit', 'beat_input_limit'):
@@ -423,6 +429,8 @@ class FlightController:
         asym = s.asym_delta + corr[1] - s.k_asym_phi * (phi - s.roll_ref) - s.k_asym_p * p
         delta21 = s.delta_nominal - asym
         delta65 = s.delta_nominal + asym
+        # Beyond Eq. 18 (per-beat feedback only): Delta_32 and Delta_76 apart by 2 corr[3].
+        d32_right, d32_left = delta32 + corr[3], delta32 - corr[3]
         # Lead-lag amplitude breaking: yaw damping (+ roll terms beyond the paper).
         d_ll = corr[2]
         if s.yaw_damping:
@@ -470,9 +478,9 @@ class FlightController:
         st.mean_potential = (delta21 + delta65 + delta32) / 3.0
         offsets = {
             ('right_pitch', 'right_flap'): wrap_angle(delta21),
-            ('right_lead_lag', 'right_flap'): wrap_angle(delta21 + delta32),
+            ('right_lead_lag', 'right_flap'): wrap_angle(delta21 + d32_right),
             ('left_pitch', 'left_flap'): wrap_angle(delta65),
-            ('left_lead_lag', 'left_flap'): wrap_angle(delta65 + delta32),
+            ('left_lead_lag', 'left_flap'): wrap_angle(delta65 + d32_left),
             ('left_flap', 'right_flap'): 0.0,
         }
         command = CpgCommand(
@@ -488,15 +496,17 @@ class FlightController:
         return self.state.cpg_phase - self.state.mean_potential
 
     def _beat_target(self, vs: VehicleState, last: np.ndarray) -> np.ndarray:
-        """c_n = -K [y_n - y*, c_{n-1}], limited in change per beat and in size."""
+        """c_n = c* - K [y_n - y*, c_{n-1} - c*], limited in change per beat and in distance
+        from c*."""
         s = self.settings
+        ref = np.asarray(s.beat_input_ref)
         y = np.concatenate([vs.velocity_frd_m_s, vs.euler_rad[:2], vs.rates_frd_rad_s])
-        xi = np.concatenate([y - np.asarray(s.beat_state_ref), last])
+        xi = np.concatenate([y - np.asarray(s.beat_state_ref), last - ref])
         k = np.asarray(s.beat_gain).reshape(BEAT_INPUTS, BEAT_STATES + BEAT_INPUTS)
-        target = -(k @ xi)
+        target = ref - k @ xi
         if s.beat_rate_limit > 0.0:
             target = last + np.clip(target - last, -s.beat_rate_limit, s.beat_rate_limit)
-        return np.clip(target, -s.beat_input_limit, s.beat_input_limit)
+        return ref + np.clip(target - ref, -s.beat_input_limit, s.beat_input_limit)
 
     def _beat_corrections(self, vs: VehicleState, phase_step: float) -> np.ndarray:
         """This tick's per-beat corrections (dDelta_0, d_asym, d_rho_ll) [rad].

@@ -11,7 +11,8 @@ A scenario file::
       - {t: 10.0, label: turn entry, set: {asym_delta_deg: 3.0, hold_frequency: true}}
 
 Each event sets controller settings (names as in `ControllerSettings`, angles as
-`<name>_deg`) at time `t`. With `ramp_s`, numeric settings move linearly from
+`<name>_deg`) at time `t`. With `ramp_s`, numeric settings (and the elements of the
+vector ones) move linearly from
 their values at `t` to the new ones over `ramp_s` seconds; booleans and the mode
 switch at `t`. The file is validated when loaded: an unknown setting, an event out
 of order or outside the duration is refused with the event named.
@@ -63,6 +64,9 @@ class Scenario:
                     old = getattr(current, key)
                     if isinstance(value, float) and not isinstance(old, bool):
                         changes[key] = old + w * (value - old)
+                    elif isinstance(value, tuple) and len(value) == len(old):
+                        # vectors (the per-beat gains and references) element by element
+                        changes[key] = tuple(a + w * (b - a) for a, b in zip(old, value))
                     else:
                         changes[key] = value
                 return current.replace(**changes)

@@ -192,7 +192,7 @@ BEAT_F = 1.0 / 0.11          # 11 control ticks per beat
 
 
 def beat_settings(**kw):
-    k = np.zeros((3, 11))
+    k = np.zeros((4, 12))
     k[0, 4] = -2.0            # dDelta_0 = +2 (pitch - pitch*)
     k[1, 3] = 0.5             # d_asym = -0.5 (roll - roll*)
     base = dict(frequency_hz=BEAT_F, hold_frequency=True, beat_feedback=True,
@@ -242,21 +242,27 @@ def test_beat_feedback_limits_and_switch_off():
 
 
 def test_beat_feedback_lateral_and_amplitude_channels():
-    k = np.zeros((3, 11))
+    k = np.zeros((4, 12))
     k[1, 3] = 0.5
     k[2, 7] = -0.1
-    c = FlightController(beat_settings(beat_gain=tuple(k.ravel())), period_s=0.01)
+    k[3, 5] = -0.2
+    ref = (0.0, D(1.0), 0.0, D(-2.0))          # c*: the orbit's own corrections
+    c = FlightController(beat_settings(beat_gain=tuple(k.ravel()), beat_input_ref=ref),
+                         period_s=0.01)
     for i in range(11):
-        cmd = c.update(state(t=0.01 * i, phi=D(4.0), r=0.2))
+        cmd = c.update(state(t=0.01 * i, phi=D(4.0), r=0.2, p=0.1))
     d21, d31, d65, d75 = offsets(cmd)
-    asym = -0.5 * D(4.0)
+    asym = D(1.0) - 0.5 * D(4.0)
     assert wrap(d65 - d21) == pytest.approx(2 * asym, abs=1e-12)            # Eq. 20 sign
     a = cmd.amplitudes_rad
     assert a['right_lead_lag'] - a['left_lead_lag'] == pytest.approx(2 * 0.02, abs=1e-12)
+    # The fourth channel, beyond Eq. 18: Delta_32 of the right wing minus the left's.
+    diff = D(-2.0) + 0.2 * 0.1
+    assert wrap((d31 - d21) - (d75 - d65)) == pytest.approx(2 * diff, abs=1e-12)
 
 
 def test_beat_settings_are_checked_and_read_from_lists():
-    with pytest.raises(ValueError, match='beat_gain: 5 values; must be 33'):
+    with pytest.raises(ValueError, match='beat_gain: 5 values; must be 48'):
         ControllerSettings(beat_gain=(0.0,) * 5)
     with pytest.raises(ValueError, match='beat_state_ref'):
         ControllerSettings(beat_state_ref=(math.nan,) * 8)

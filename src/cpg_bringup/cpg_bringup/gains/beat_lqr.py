@@ -45,7 +45,7 @@ from cpg_controller.controller import (BEAT_INPUTS, BEAT_STATES, ControllerSetti
 
 from ..stability.floquet import find_periodic_orbit, monodromy
 from ..stability.loop_map import LoopMap
-from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, describe
+from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate, describe
 
 # The per-tick laws the per-beat design replaces (set to 0 / off unless --keep-laws).
 PER_TICK_LAWS = dict(k_theta=0.0, k_q=0.0, yaw_damping=False, roll_hold=False)
@@ -106,7 +106,7 @@ class Design:
     open_loop: np.ndarray            # |multipliers| of A, largest first
     closed_full: np.ndarray          # of A_a - B_a K (full state)
     closed_body: np.ndarray          # of A_a - B_a K_body (what the controller does)
-    gain_full: np.ndarray
+    gain_full: np.ndarray            # K_body, inputs x 12 (what beat_gain holds)
 
 
 def _sorted_abs(m):
@@ -119,9 +119,52 @@ def start_settings(overrides: dict | None = None) -> ControllerSettings:
     return ControllerSettings.from_mapping(overrides or {}, base=base)
 
 
+def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
+             q_body=(1, 1, 1, 10, 10, .1, .1, .1), q_cpg: float = 1e-3, q_input: float = 1.0,
+             discount: float = 1.02):
+    """The per-beat LQR at the orbit (z*, c*) of F: (K_body (inputs x 12), |mu| open loop,
+    |mu| full state feedback, |mu| body feedback), each largest first."""
+    eps = F.map.default_eps()
+    A = monodromy(lambda x: F(x, cs, cs), zs, eps)
+    e = 1e-4
+    b_prev = np.column_stack([(F(zs, cs + d, cs) - F(zs, cs - d, cs)) / (2 * e)
+                              for d in np.eye(BEAT_INPUTS) * e])
+    b_now = np.column_stack([(F(zs, cs, cs + d) - F(zs, cs, cs - d)) / (2 * e)
+                             for d in np.eye(BEAT_INPUTS) * e])
+    n = zs.size
+    Aa = np.block([[A, b_prev], [np.zeros((BEAT_INPUTS, n + BEAT_INPUTS))]])
+    Ba = np.vstack([b_now, np.eye(BEAT_INPUTS)])
+    Q = np.diag(np.concatenate([np.asarray(q_body, float), np.full(n - BEAT_STATES, q_cpg),
+                                np.full(BEAT_INPUTS, q_input)]))
+    R = np.eye(BEAT_INPUTS) * r
+    Ad, Bd = Aa / discount, Ba / discount
+    X = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
+    K = np.linalg.solve(R + Bd.T @ X @ Bd, Bd.T @ X @ Ad)
+    # In straight flight left-right symmetry decouples the longitudinal and the lateral
+    # entries; what is left of the cross terms is finite-difference noise (1e-11): zero it.
+    K[np.abs(K) < 1e-8 * np.abs(K).max()] = 0.0
+    K_body_full = K.copy()
+    K_body_full[:, BEAT_STATES:n] = 0.0
+    return (np.hstack([K[:, :BEAT_STATES], K[:, n:]]), _sorted_abs(A),
+            _sorted_abs(Aa - Ba @ K), _sorted_abs(Aa - Ba @ K_body_full))
+
+
+def section_phase(F: BeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
+    """The section's phase estimate (controller doc): the flap phase at z* plus the mean
+    deviation of the oscillators' relative phases from the commanded potentials."""
+    F(zs, cs, cs)
+    phi = F.potentials()
+    x = zs[BEAT_STATES:].reshape(-1, 2)
+    theta = np.arctan2(x[:, 1], x[:, 0])
+    dev = (theta - theta[0] - phi + math.pi) % (2 * math.pi) - math.pi
+    return float(theta[0] + dev.mean())
+
+
 def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, .1, .1, .1),
            q_cpg: float = 1e-3, q_input: float = 1.0, discount: float = 1.02,
-           keep_laws: bool = False, rate_limit_deg: float = 0.0, log=print) -> Design:
+           keep_laws: bool = False, rate_limit_deg: float = 0.0, log=print,
+           phase: float | None = None) -> Design:
+    """The straight design (module doc)."""
     t0 = time.time()
     P = LoopMap(start)
     z = P.settle(beats=60)
@@ -146,48 +189,136 @@ def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, 
     zero = np.zeros(BEAT_INPUTS)
     orbit = find_periodic_orbit(lambda x: F(x, zero, zero), z, F.map.default_eps(), tol=1e-8,
                                 max_iter=20)
-    zs = orbit.x
-    log(f'constant-offset orbit: {describe(zs)}; {orbit.message} ({time.time() - t0:.1f} s)')
-    eps = F.map.default_eps()
-    A = monodromy(lambda x: F(x, zero, zero), zs, eps)
-    e = 1e-4
-    b_prev = np.column_stack([(F(zs, d, zero) - F(zs, -d, zero)) / (2 * e)
-                              for d in np.eye(BEAT_INPUTS) * e])
-    b_now = np.column_stack([(F(zs, zero, d) - F(zs, zero, -d)) / (2 * e)
-                             for d in np.eye(BEAT_INPUTS) * e])
-    n = zs.size
-    Aa = np.block([[A, b_prev], [np.zeros((BEAT_INPUTS, n + BEAT_INPUTS))]])
-    Ba = np.vstack([b_now, np.eye(BEAT_INPUTS)])
-    Q = np.diag(np.concatenate([np.asarray(q_body, float), np.full(n - BEAT_STATES, q_cpg),
-                                np.full(BEAT_INPUTS, q_input)]))
-    R = np.eye(BEAT_INPUTS) * r
-    X = scipy.linalg.solve_discrete_are(Aa / discount, Ba / discount, Q, R)
-    Bd, Ad = Ba / discount, Aa / discount
-    K = np.linalg.solve(R + Bd.T @ X @ Bd, Bd.T @ X @ Ad)
-    # Left-right symmetry decouples the longitudinal and the lateral entries; what is
-    # left of the cross terms is finite-difference noise (1e-11 here): zero it.
-    K[np.abs(K) < 1e-8 * np.abs(K).max()] = 0.0
-    K_body = np.hstack([K[:, :BEAT_STATES], K[:, n:]])
-    K_body_full = K.copy()
-    K_body_full[:, BEAT_STATES:n] = 0.0
-    # The section's phase estimate (controller doc): the flap phase at z* plus the mean
-    # deviation of the oscillators' relative phases from the commanded potentials.
-    F(zs, zero, zero)
-    phi = F.potentials()
-    x = zs[BEAT_STATES:].reshape(-1, 2)
-    theta = np.arctan2(x[:, 1], x[:, 0])
-    dev = (theta - theta[0] - phi + math.pi) % (2 * math.pi) - math.pi
-    section = float(theta[0] + dev.mean())
-    out = settings.replace(beat_gain=tuple(float(v) for v in K_body.ravel()),
+    zs, residual = orbit.x, orbit.residual
+    if phase is not None:
+        x, residual = banked_orbit(F, np.concatenate([zs, zero]), None, None, phase=phase,
+                                   iters=12)
+        zs = x[:zs.size]
+    log(f'constant-offset orbit: {describe(zs)}; flap phase at the section '
+        f'{math.degrees(flap_phase(zs)):.2f} deg; residual {residual:.1e} '
+        f'({time.time() - t0:.1f} s)')
+    k_body, open_loop, closed_full, closed_body = lqr_gain(
+        F, zs, zero, r=r, q_body=q_body, q_cpg=q_cpg, q_input=q_input, discount=discount)
+    out = settings.replace(beat_gain=tuple(float(v) for v in k_body.ravel()),
                            beat_state_ref=tuple(float(v) for v in zs[:BEAT_STATES]),
-                           beat_section_phase=section)
-    d = Design(out, zs, orbit.residual, _sorted_abs(A), _sorted_abs(Aa - Ba @ K),
-               _sorted_abs(Aa - Ba @ K_body_full), K)
+                           beat_section_phase=section_phase(F, zs, zero))
+    d = Design(out, zs, residual, open_loop, closed_full, closed_body, k_body)
     log(f'open loop |mu|: {np.round(d.open_loop[:6], 3)}')
     log(f'full state feedback |mu|: {np.round(d.closed_full[:6], 3)}')
     log(f'body feedback (the controller) |mu|: {np.round(d.closed_body[:6], 3)} '
         f'({time.time() - t0:.1f} s)')
     return d
+
+
+def flap_phase(z: np.ndarray) -> float:
+    """The right flap oscillator's phase in map state z [rad]."""
+    return math.atan2(z[BEAT_STATES + 1], z[BEAT_STATES])
+
+
+def banked_orbit(F: BeatMap, x: np.ndarray, roll: float | None, rate: float | None,
+                 iters: int = 8, tol: float = 1e-7, phase: float | None = None):
+    """Newton on x = (z, c) for F(z, c, c) = z with the roll at the section and the mean
+    heading rate over the beat as given [rad, rad/s] (None: c held, z alone); least
+    squares. `phase`: the right flap's phase at the section (with constant inputs every
+    point of the orbit is a fixed point of the beat map; this picks the one whose section
+    falls where the flight's control ticks do), else free. Returns (x, residual)."""
+    n = F.size
+    free_c = roll is not None
+    eps = np.concatenate([F.map.default_eps(), np.full(BEAT_INPUTS, 1e-5)])[
+        :n + (BEAT_INPUTS if free_c else 0)]
+    c_fixed = np.asarray(x[n:], float)
+    x = np.asarray(x, float)[:eps.size]
+
+    def resid(x):
+        z, c = x[:n], (x[n:] if free_c else c_fixed)
+        try:
+            z1 = F(z, c, c)
+        except (ValueError, FloatingPointError):
+            return np.full(n + 2 * free_c + (phase is not None), np.nan)
+        parts = [z1 - z]
+        if free_c:
+            parts.append([z[3] - roll, beat_heading_rate(F.map) - rate])
+        if phase is not None:
+            parts.append([(flap_phase(z) - phase + math.pi) % (2 * math.pi) - math.pi])
+        return np.concatenate(parts)
+
+    x = np.asarray(x, float).copy()
+    r = resid(x)
+    for _ in range(iters):
+        res = float(np.max(np.abs(r)))
+        if not np.isfinite(res) or res < tol:
+            break
+        J = np.empty((r.size, x.size))
+        for j in range(x.size):
+            dx = np.zeros(x.size)
+            dx[j] = eps[j]
+            J[:, j] = (resid(x + dx) - r) / eps[j]
+        step = np.linalg.lstsq(J, -r, rcond=1e-10)[0]
+        a = 1.0
+        for _ in range(6):
+            trial = x + a * step
+            r_trial = resid(trial)
+            if np.all(np.isfinite(r_trial)) and np.max(np.abs(r_trial)) < res:
+                break
+            a *= 0.5
+        x, r = trial, r_trial
+    if not free_c:
+        x = np.concatenate([x, c_fixed])
+    return x, float(np.max(np.abs(r)))
+
+
+@dataclasses.dataclass
+class Waypoint:
+    roll: float
+    rate: float
+    z_star: np.ndarray
+    c_star: np.ndarray
+    residual: float
+    gain: np.ndarray
+    closed_body: np.ndarray
+    section: float
+    speed: float
+    climb: float
+
+
+def turn_path(d: Design, roll: float, rate: float, steps: int = 10, r: float = 10.0,
+              log=print, phase: float | None = None) -> list:
+    """Banked constant-offset orbits from the straight design's to (roll, rate), in `steps`
+    equal steps, each with its LQR gain (for gain scheduling along the path)."""
+    F = BeatMap(d.settings)
+    n = F.size
+    x = np.concatenate([d.z_star, np.zeros(BEAT_INPUTS)])
+    out = []
+    t0 = time.time()
+    for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+        x, res = banked_orbit(F, x, s * roll, s * rate, phase=phase)
+        if not np.isfinite(res) or res > 2e-3:     # Newton stalls at 1e-4 - 5e-4 here
+            log(f'  {s:.2f}: lost the orbit (residual {res:.2g})')
+            break
+        z, c = x[:n], x[n:]
+        k_body, _, _, closed = lqr_gain(F, z, c, r=r)
+        F(z, c, c)
+        wp = Waypoint(s * roll, s * rate, z.copy(), c.copy(), res, k_body, closed,
+                      section_phase(F, z, c), float(np.linalg.norm(z[:3])), climb_rate(z))
+        out.append(wp)
+        log(f'  {s:.2f}: roll {math.degrees(wp.roll):.1f} deg, heading rate '
+            f'{math.degrees(beat_heading_rate(F.map)):.1f} deg/s, V {wp.speed:.2f} m/s, climb '
+            f'{wp.climb:.2f} m/s, c* {np.round(np.degrees(c), 2)} deg, |mu| '
+            f'{np.round(closed[:3], 3)} (residual {res:.1e}, {time.time() - t0:.0f} s)')
+    return out
+
+
+def _vec(values) -> str:
+    return '[' + ', '.join('%.9g' % (v if abs(v) > 1e-9 else 0.0) for v in values) + ']'
+
+
+def _gain(values, indent: str) -> str:
+    k = np.asarray(values).reshape(BEAT_INPUTS, -1)
+    return '[' + (',\n' + indent).join(', '.join('%.9g' % v for v in row) for row in k) + ']'
+
+
+GAIN_COMMENT = ('# K: rows delta0, asym, lead_lag_diff, lead_lag_phase_diff; columns u v w '
+                'roll pitch p q r, then the last beat\'s 4 corrections')
 
 
 def settings_yaml(d: Design) -> str:
@@ -202,19 +333,31 @@ def settings_yaml(d: Design) -> str:
               '  beat_section_phase_deg: %.6f' % math.degrees(s.beat_section_phase),
               '  beat_rate_limit_deg: %.6f' % math.degrees(s.beat_rate_limit),
               '  beat_input_limit_deg: %.6f' % math.degrees(s.beat_input_limit),
-              '  beat_state_ref: [%s]' % ', '.join('%.9g' % (v if abs(v) > 1e-9 else 0.0)
-                                                   for v in s.beat_state_ref),
-              '  # K: rows delta0, asym, lead_lag_diff; columns u v w roll pitch p q r, '
-              'then the last beat\'s 3 corrections']
-    k = np.asarray(s.beat_gain).reshape(BEAT_INPUTS, -1)
-    lines.append('  beat_gain: [' + ',\n              '.join(
-        ', '.join('%.9g' % v for v in row) for row in k) + ']')
+              '  beat_state_ref: ' + _vec(s.beat_state_ref),
+              '  beat_input_ref: ' + _vec(s.beat_input_ref),
+              '  ' + GAIN_COMMENT,
+              '  beat_gain: ' + _gain(s.beat_gain, ' ' * 14)]
     return '\n'.join(lines) + '\n'
 
 
-def flight_figure(log, path, handover_s: float = 4.0) -> list:
+def path_timeline(path: list, t0: float, step_s: float, label: str) -> str:
+    """Scenario timeline events that move (y*, c*, K, section) along `path`, one waypoint
+    per `step_s`, each ramped (gain scheduling)."""
+    lines = []
+    for i, wp in enumerate(path):
+        lines.append(f'  - t: {t0 + i * step_s:.4g}' + (f'\n    label: {label}' if i == 0 else ''))
+        lines.append(f'    ramp_s: {step_s:g}')
+        lines.append('    set:')
+        lines.append(f'      beat_state_ref: {_vec(wp.z_star[:BEAT_STATES])}')
+        lines.append(f'      beat_input_ref: {_vec(wp.c_star)}')
+        lines.append('      beat_section_phase_deg: %.6f' % math.degrees(wp.section))
+        lines.append(f'      beat_gain: {_gain(wp.gain, " " * 18)}')
+    return '\n'.join(lines) + '\n'
+
+
+def flight_figure(log, path, handover_s: float = 4.0) -> float:
     """The flight's synchronization errors (log scale), Delta_32 and attitude; returns the
-    per-window largest errors [(t0, t1, deg)] it prints in the title."""
+    largest error after `handover_s` [deg], which it prints in the title."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -256,6 +399,18 @@ def main(argv=None) -> int:
     ap.add_argument('--figure', default=None, metavar='PNG',
                     help='instead of designing: fly config/scenarios/beat_feedback_straight.yaml '
                          'in one process and plot its synchronization errors')
+    ap.add_argument('--turn', nargs=2, type=float, default=None,
+                    metavar=('ROLL_DEG', 'RATE_DEG_S'),
+                    help='also the banked orbits from straight flight to this roll and mean '
+                         'heading rate, with their gains, as scenario timeline events')
+    ap.add_argument('--steps', type=int, default=10, help='waypoints of the turn path')
+    ap.add_argument('--section-flap-phase-deg', type=float, default=None,
+                    help="the right flap's phase at the section ticks of the flight the "
+                         'gains are for (every orbit is then solved with its section there)')
+    ap.add_argument('--t0', type=float, default=5.0, help='time of the first turn waypoint')
+    ap.add_argument('--step-s', type=float, default=0.4, help='seconds per turn waypoint')
+    ap.add_argument('--return-at', type=float, default=None,
+                    help='also the way back to the straight orbit from this time')
     a = ap.parse_args(argv)
     if a.figure:
         from cpg_controller.scenario import load_scenario
@@ -274,9 +429,24 @@ def main(argv=None) -> int:
         name, _, value = item.partition('=')
         over[name] = value.lower() == 'true' if value.lower() in ('true', 'false') \
             else float(value)
+    phase = None if a.section_flap_phase_deg is None else math.radians(a.section_flap_phase_deg)
     d = design(start_settings(over), r=a.r, discount=a.discount, keep_laws=a.keep_laws,
-               rate_limit_deg=a.rate_limit_deg)
+               rate_limit_deg=a.rate_limit_deg, phase=phase)
     text = settings_yaml(d)
+    if a.turn:
+        path = turn_path(d, math.radians(a.turn[0]), math.radians(a.turn[1]), steps=a.steps,
+                         r=a.r, phase=phase)
+        if len(path) < a.steps:
+            print('the turn path was lost before its end: no timeline written')
+            return 1
+        text += '# timeline events of the turn path:\n' + path_timeline(
+            path, a.t0, a.step_s, f'turn to {a.turn[0]:g} deg, {a.turn[1]:g} deg/s')
+        if a.return_at is not None:
+            straight = Waypoint(0.0, 0.0, d.z_star, np.zeros(BEAT_INPUTS), d.orbit_residual,
+                                d.gain_full, d.closed_body, d.settings.beat_section_phase,
+                                float(np.linalg.norm(d.z_star[:3])), climb_rate(d.z_star))
+            text += path_timeline(list(reversed(path[:-1])) + [straight], a.return_at,
+                                  a.step_s, 'back to straight flight')
     print(text, end='')
     if a.write:
         with open(a.write, 'w', encoding='utf-8') as f:
