@@ -43,7 +43,7 @@ import scipy.linalg
 from cpg_controller.controller import (BEAT_INPUTS, BEAT_STATES, ControllerSettings,
                                        FlightController)
 
-from ..stability.floquet import find_periodic_orbit, monodromy
+from ..stability.floquet import find_periodic_orbit, monodromy, newton_least_squares
 from ..stability.loop_map import LoopMap
 from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate, describe
 
@@ -242,29 +242,10 @@ def banked_orbit(F: BeatMap, x: np.ndarray, roll: float | None, rate: float | No
             parts.append([(flap_phase(z) - phase + math.pi) % (2 * math.pi) - math.pi])
         return np.concatenate(parts)
 
-    x = np.asarray(x, float).copy()
-    r = resid(x)
-    for _ in range(iters):
-        res = float(np.max(np.abs(r)))
-        if not np.isfinite(res) or res < tol:
-            break
-        J = np.empty((r.size, x.size))
-        for j in range(x.size):
-            dx = np.zeros(x.size)
-            dx[j] = eps[j]
-            J[:, j] = (resid(x + dx) - r) / eps[j]
-        step = np.linalg.lstsq(J, -r, rcond=1e-10)[0]
-        a = 1.0
-        for _ in range(6):
-            trial = x + a * step
-            r_trial = resid(trial)
-            if np.all(np.isfinite(r_trial)) and np.max(np.abs(r_trial)) < res:
-                break
-            a *= 0.5
-        x, r = trial, r_trial
+    x, res = newton_least_squares(resid, x, eps, tol=tol, max_iter=iters, backtracks=6)
     if not free_c:
         x = np.concatenate([x, c_fixed])
-    return x, float(np.max(np.abs(r)))
+    return x, res
 
 
 @dataclasses.dataclass

@@ -36,7 +36,7 @@ from scipy.optimize import minimize
 
 from cpg_controller.controller import ControllerSettings, to_people
 
-from ..stability.floquet import find_periodic_orbit, monodromy
+from ..stability.floquet import find_periodic_orbit, monodromy, newton_least_squares
 from ..stability.loop_map import LoopMap
 
 
@@ -169,29 +169,7 @@ def turn_orbit(P: LoopMap, base: ControllerSettings, roll: float, rate: float, x
         return np.concatenate([Pz - z, c])
 
     eps = np.concatenate([P.default_eps(), np.full(m, 1e-5)])
-    x = np.asarray(x0, float).copy()
-    res = np.inf
-    for _ in range(max_iter):
-        f = F(x)
-        if not np.all(np.isfinite(f)):
-            return x, np.inf
-        res = float(np.max(np.abs(f)))
-        if res < tol:
-            break
-        J = np.empty((n + m, n + m))
-        for j in range(n + m):
-            dx = np.zeros(n + m)
-            dx[j] = eps[j]
-            J[:, j] = (F(x + dx) - f) / eps[j]
-        d = np.linalg.lstsq(J, -f, rcond=1e-10)[0]
-        step, xt = 1.0, x
-        for _ in range(8):
-            xt = x + step * d
-            ft = F(xt)
-            if np.all(np.isfinite(ft)) and np.max(np.abs(ft)) < res:
-                break
-            step *= 0.5
-        x = xt
+    x, res = newton_least_squares(F, x0, eps, tol=tol, max_iter=max_iter, backtracks=8)
     P.settings = settings(x)
     return x, res
 

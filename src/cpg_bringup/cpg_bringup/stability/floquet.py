@@ -94,6 +94,38 @@ def find_periodic_orbit(P: PoincareMap, x0: np.ndarray, eps, tol: float = 1e-9,
                          f'not converged: residual {residual:.3g} after {max_iter} iterations')
 
 
+def newton_least_squares(F: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, eps,
+                         tol: float = 1e-9, max_iter: int = 20, backtracks: int = 6):
+    """Damped Newton on F(x) = 0, any number of equations and unknowns: forward-difference
+    Jacobian (steps eps, scalar or per unknown), the least-squares (minimum-norm) step,
+    halved up to `backtracks` times until the largest |F| falls (else the last trial is
+    taken). Returns (x, largest |F(x)|), inf if F left the finite values."""
+    x = np.asarray(x0, dtype=float).copy()
+    eps = np.broadcast_to(np.asarray(eps, dtype=float), x.shape)
+    f = F(x)
+    for _ in range(max_iter):
+        if not np.all(np.isfinite(f)):
+            return x, np.inf
+        res = float(np.max(np.abs(f)))
+        if res < tol:
+            return x, res
+        J = np.empty((f.size, x.size))
+        for j in range(x.size):
+            dx = np.zeros(x.size)
+            dx[j] = eps[j]
+            J[:, j] = (F(x + dx) - f) / eps[j]
+        d = np.linalg.lstsq(J, -f, rcond=1e-10)[0]
+        step = 1.0
+        for _ in range(backtracks):
+            xt = x + step * d
+            ft = F(xt)
+            if np.all(np.isfinite(ft)) and np.max(np.abs(ft)) < res:
+                break
+            step *= 0.5
+        x, f = xt, ft
+    return x, float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
+
+
 @dataclass(frozen=True)
 class FloquetResult:
     multipliers: np.ndarray       # sorted by modulus, largest first
