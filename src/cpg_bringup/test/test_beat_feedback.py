@@ -46,9 +46,11 @@ def test_committed_gains_are_the_designs(design):
     """The scenario's gains are what `python -m cpg_bringup.gains.beat_lqr` prints."""
     scenario = load_scenario(CONFIG / 'scenarios' / 'beat_feedback_straight.yaml')
     s = scenario.settings_at(0.0)
-    np.testing.assert_allclose(s.beat_gain, design.settings.beat_gain, rtol=1e-6, atol=1e-9)
-    np.testing.assert_allclose(s.beat_state_ref, design.settings.beat_state_ref, rtol=1e-6,
-                               atol=1e-9)
+    # To 1e-4: the design differentiates a flown map numerically, and a fresh clone on
+    # another machine's BLAS gave one entry 1.7e-6 (relative) apart.
+    np.testing.assert_allclose(s.beat_gain, design.settings.beat_gain, rtol=1e-4, atol=1e-7)
+    np.testing.assert_allclose(s.beat_state_ref, design.settings.beat_state_ref, rtol=1e-4,
+                               atol=1e-7)
     assert s.beat_section_phase == pytest.approx(design.settings.beat_section_phase, abs=1e-6)
     after = scenario.settings_at(3.0)
     assert after.delta0 == pytest.approx(design.settings.delta0, abs=1e-7)
