@@ -109,3 +109,17 @@ def test_a_banked_constant_offset_orbit_and_its_gain(design):
     assert wp.c_star[3] > math.radians(1.0) and wp.c_star[1] > math.radians(0.5)
     phase = np.argmin(np.abs(wp.closed_body - 1.0))
     assert np.max(np.delete(wp.closed_body, phase)) < 0.9
+
+
+def test_calibration_finds_the_flights_tick_phase():
+    """beat_lqr.calibrate: the control ticks of a flight fall 2 pi / 11 apart in the flap's
+    phase (11 ticks per beat), and the phase it returns is the one of them nearest the
+    orbit's own section."""
+    scenario = CONFIG / 'scenarios' / 'beat_feedback_straight.yaml'
+    ticks, err = beat_lqr.flight_phases(scenario, 6.0)
+    steps = np.diff(np.unwrap(ticks))
+    np.testing.assert_allclose(steps, 2 * math.pi / 11, atol=math.radians(0.5))
+    natural = math.radians(-10.55)
+    phase, err2 = beat_lqr.calibrate(scenario, 6.0, natural)
+    assert err2 == err and abs(phase - natural) <= math.pi / 11 + 1e-9
+    assert np.min(np.abs((ticks - phase + math.pi) % (2 * math.pi) - math.pi)) < 1e-12

@@ -272,11 +272,15 @@ def turn_path(d: Design, roll: float, rate: float, steps: int = 10, r: float = 1
     out = []
     t0 = time.time()
     for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
-        x, res = banked_orbit(F, x, s * roll, s * rate, phase=phase)
+        x, res = banked_orbit(F, x, s * roll, s * rate)
         if not np.isfinite(res) or res > 2e-3:     # Newton stalls at 1e-4 - 5e-4 here
             log(f'  {s:.2f}: lost the orbit (residual {res:.2g})')
             break
         z, c = x[:n], x[n:]
+        if phase is not None:
+            # The same orbit (c held), its section slid to the flight's tick phase.
+            xs, res = banked_orbit(F, x, None, None, phase=phase, iters=12)
+            z = xs[:n]
         k_body, _, _, closed = lqr_gain(F, z, c, r=r)
         F(z, c, c)
         wp = Waypoint(s * roll, s * rate, z.copy(), c.copy(), res, k_body, closed,
@@ -287,6 +291,27 @@ def turn_path(d: Design, roll: float, rate: float, steps: int = 10, r: float = 1
             f'{wp.climb:.2f} m/s, c* {np.round(np.degrees(c), 2)} deg, |mu| '
             f'{np.round(closed[:3], 3)} (residual {res:.1e}, {time.time() - t0:.0f} s)')
     return out
+
+
+def flight_phases(scenario_file, until_s: float) -> tuple[np.ndarray, float]:
+    """Fly a scenario in one process to `until_s`: the right flap's phase at the control
+    ticks of its last beat [rad] (the flight's tick grid) and the mean error of the
+    controller's phase estimate over it (actual - estimate) [rad]."""
+    from .flight_metrics import fly_ticks
+    actual, estimate = fly_ticks(scenario_file, until_s)
+    k = int(round(1.0 / (start_settings().frequency_hz * 0.01)))
+    a, e = np.asarray(actual[-k:]), np.asarray(estimate[-k:])
+    err = (a - e + math.pi) % (2 * math.pi) - math.pi
+    return a, float(np.mean(err))
+
+
+def calibrate(scenario_file, until_s: float, natural: float) -> tuple[float, float]:
+    """The tick phase of that flight nearest to `natural` (an orbit's own section phase)
+    and the estimate's error there: the phase to solve the orbits at, and what to add to
+    the controller's section settings (docs/beat_feedback.md)."""
+    ticks, err = flight_phases(scenario_file, until_s)
+    d = (ticks - natural + math.pi) % (2 * math.pi) - math.pi
+    return float(natural + d[np.argmin(np.abs(d))]), err
 
 
 def _vec(values) -> str:
@@ -385,6 +410,10 @@ def main(argv=None) -> int:
                     help='also the banked orbits from straight flight to this roll and mean '
                          'heading rate, with their gains, as scenario timeline events')
     ap.add_argument('--steps', type=int, default=10, help='waypoints of the turn path')
+    ap.add_argument('--calibrate', nargs=2, default=None, metavar=('SCENARIO', 'T'),
+                    help='solve every orbit with its section at the control-tick phase that '
+                         'this scenario file flies at T s, and set the section settings from '
+                         "its phase estimate's error there")
     ap.add_argument('--section-flap-phase-deg', type=float, default=None,
                     help="the right flap's phase at the section ticks of the flight the "
                          'gains are for (every orbit is then solved with its section there)')
@@ -411,8 +440,20 @@ def main(argv=None) -> int:
         over[name] = value.lower() == 'true' if value.lower() in ('true', 'false') \
             else float(value)
     phase = None if a.section_flap_phase_deg is None else math.radians(a.section_flap_phase_deg)
+    shift = 0.0
+    if a.calibrate:
+        natural = design(start_settings(over), r=a.r, discount=a.discount,
+                         keep_laws=a.keep_laws, log=lambda m: None)
+        phase, err = calibrate(a.calibrate[0], float(a.calibrate[1]), flap_phase(natural.z_star))
+        print(f'# {a.calibrate[0]} at {a.calibrate[1]} s: control ticks at flap phase '
+              f'{math.degrees(phase):.2f} deg (the orbit\'s own section '
+              f'{math.degrees(flap_phase(natural.z_star)):.2f} deg), estimate error '
+              f'{math.degrees(err):.2f} deg')
     d = design(start_settings(over), r=a.r, discount=a.discount, keep_laws=a.keep_laws,
                rate_limit_deg=a.rate_limit_deg, phase=phase)
+    if a.calibrate:
+        shift = (phase - err) - d.settings.beat_section_phase
+        d.settings = d.settings.replace(beat_section_phase=phase - err)
     text = settings_yaml(d)
     if a.turn:
         path = turn_path(d, math.radians(a.turn[0]), math.radians(a.turn[1]), steps=a.steps,
@@ -420,6 +461,8 @@ def main(argv=None) -> int:
         if len(path) < a.steps:
             print('the turn path was lost before its end: no timeline written')
             return 1
+        for wp in path:
+            wp.section += shift
         text += '# timeline events of the turn path:\n' + path_timeline(
             path, a.t0, a.step_s, f'turn to {a.turn[0]:g} deg, {a.turn[1]:g} deg/s')
         if a.return_at is not None:

@@ -133,3 +133,19 @@ def trace(log, step_s: float = 0.5) -> str:
                      f'pitch {e[i, 1]:6.1f} yaw {e[i, 2]:7.1f} p {r[i, 0]:7.1f} q {r[i, 1]:7.1f}'
                      f' r {r[i, 2]:7.1f} aoa {aoa[i]:6.1f}')
     return '\n'.join(lines)
+
+
+def fly_ticks(scenario_file, until_s: float, cfg=None):
+    """Fly a scenario file to until_s; per control tick the right flap oscillator's phase
+    and the controller's estimate of it (cpg_controller, per-beat feedback) [rad]."""
+    import math
+    loop = build_loop(load_scenario_data(scenario_file), cfg=cfg)
+    actual, estimate = [], []
+    while loop.t < until_s - 1e-9:
+        x = loop.cpg.state
+        actual.append(math.atan2(x[0, 1], x[0, 0]))
+        estimate.append(loop.controller.beat_section_estimate())
+        loop.step_tick()
+        if loop.event is not None:
+            raise RuntimeError(f'{scenario_file}: {loop.event.message} before {until_s} s')
+    return actual, estimate
