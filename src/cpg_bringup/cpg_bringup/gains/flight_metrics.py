@@ -29,7 +29,7 @@ def config_dir() -> pathlib.Path:
 
 
 def load_scenario_data(path=None) -> dict:
-    path = pathlib.Path(path) if path else config_dir() / 'scenarios' / 'paper_flight.yaml'
+    path = pathlib.Path(path) if path else config_dir() / 'scenarios' / 'paper_flight_eq19.yaml'
     return yaml.safe_load(path.read_text())
 
 

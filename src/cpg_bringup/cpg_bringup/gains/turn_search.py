@@ -5,7 +5,7 @@ Commands (docs/gain_search.md has the numbers they print):
 * ``path``: the continuation of banked orbits from straight flight to the 40-deg
   orbit with the straight-flight gains (floquet_design.continuation; Newton on the
   map's state with roll_ref and asym_delta as unknowns). Its (roll_ref,
-  asym_delta) pairs are the waypoints of config/scenarios/paper_flight.yaml's
+  asym_delta) pairs are the waypoints of config/scenarios/paper_flight_eq19.yaml's
   turn entry and recovery; a straight ramp of both leaves the orbits' region of
   attraction (the map then falls into a spin at 60 deg of roll).
 * ``sweep``: from the 40-deg orbit, one setting is moved in small steps, the map
@@ -256,7 +256,7 @@ def main(argv=None):
     b = sub.add_parser('bank', help='the flight with other settings in the bank (from 14 s)')
     b.add_argument('variants', nargs='+', metavar='NAME=VALUE[,NAME=VALUE...]',
                    help='one flight per argument')
-    f = sub.add_parser('flight', help='fly config/scenarios/paper_flight.yaml in one process')
+    f = sub.add_parser('flight', help='fly config/scenarios/paper_flight_eq19.yaml in one process')
     f.add_argument('--trace', type=float, default=1.0, help='trace step [s] (0: none)')
     a = ap.parse_args(argv)
     warnings.filterwarnings('ignore', category=RuntimeWarning)
