@@ -1,3 +1,12 @@
+# A banked turn under per-beat state feedback (beyond the paper; docs/beat_feedback.md),
+# from straight flight handed over from Eq. 19 at 2 s (as beat_feedback_straight.yaml):
+# to 40 deg of roll over 5-9 s, held to 14 s, back over 14-17.6 s, each waypoint a
+# constant-offset banked orbit with its own LQR gain and its section slid to this
+# flight's control-tick phase (-4.7 deg). Measured: roll 39.6-44.6 deg at 114 deg/s of
+# heading rate over 9-14 s, the largest sync error 0.175 deg into the turn, 0.162 held,
+# 0.245 on the way back. The settings and events after the handover are the output of
+#   python -m cpg_bringup.gains.beat_lqr --section-flap-phase-deg -4.7 --turn 40 90 \
+#       --t0 5 --return-at 14
 name: beat_feedback_turn
 duration_s: 22.0
 initial_state:

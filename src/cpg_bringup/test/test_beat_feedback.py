@@ -123,3 +123,19 @@ def test_calibration_finds_the_flights_tick_phase():
     phase, err2 = beat_lqr.calibrate(scenario, 6.0, natural)
     assert err2 == err and abs(phase - natural) <= math.pi / 11 + 1e-9
     assert np.min(np.abs((ticks - phase + math.pi) % (2 * math.pi) - math.pi)) < 1e-12
+
+
+def test_the_banked_turn_scenario_turns_and_comes_back():
+    """config/scenarios/beat_feedback_turn.yaml: 40 deg of bank on per-beat feedback,
+    synchronized, and back to straight flight."""
+    scenario = load_scenario(CONFIG / 'scenarios' / 'beat_feedback_turn.yaml')
+    flight, _ = fly_in_process(scenario, CONFIG)
+    assert flight.termination == ''
+    held = (flight.t >= 10.0) & (flight.t <= 14.0)
+    roll = np.degrees(flight.euler[held, 0])
+    assert 35.0 < roll.mean() < 50.0
+    yaw = np.unwrap(flight.euler[held, 2])
+    assert math.degrees((yaw[-1] - yaw[0]) / 4.0) > 80.0
+    after = flight.cpg_t >= HANDOVER_DONE_S
+    assert np.degrees(np.abs(flight.sync_errors[after])).max() < 0.3
+    assert abs(np.degrees(flight.euler[-1, 0])) < 1.0
