@@ -1,6 +1,6 @@
 """The main job's paper flight (config/ + config/scenarios/paper_flight.yaml), flown in
 one process exactly as the main job builds it: the glide, the switch and the Eq. 19
-climb of paper_flight_eq19.yaml, per-beat state feedback from 6 s, the banked turn and
+climb of paper_flight_eq19.yaml, per-beat state feedback from 3.5 s, the banked turn and
 its recovery as paths of constant-offset orbits (docs/beat_feedback.md). Checked against
 Section III's figures: about 40 deg of bank at 80-110 deg/s in 15-20 s, back within
 10 deg and 10 deg/s by 30 s, and the CPG synchronized within 0.2 deg while the offsets
@@ -62,12 +62,15 @@ def test_recovers_by_30_s(log):
 
 
 def test_cpg_synchronized_while_the_offsets_vary(log):
-    """From the turn on, the offsets move (the turn, the way back) and the largest
-    synchronization error stays within the paper's 0.2 deg; before, the glide's bias
-    steps, the switch and Eq. 19's within-beat feedback leave larger ones."""
-    late = log.cpg_t >= 10.0
+    """Once the handover (3.5 - 4.05 s) has settled, the offsets move (the turn, the way
+    back) and the largest synchronization error stays within the paper's 0.2 deg; with
+    them held (5 - 10 s) it is far smaller; before, the glide's bias steps, the switch and
+    Eq. 19's within-beat feedback leave larger ones."""
+    late = log.cpg_t >= 4.5
     assert np.degrees(np.abs(log.sync_errors[late])).max() < 0.2
     moving = log.param_t >= 10.0
     assert np.ptp(np.degrees(log.asym_delta[moving])) > 2.0
-    early = (log.cpg_t > 3.0) & (log.cpg_t < 6.0)
+    held = (log.cpg_t > 6.0) & (log.cpg_t < 10.0)
+    assert np.degrees(np.abs(log.sync_errors[held])).max() < 0.02
+    early = (log.cpg_t > 1.5) & (log.cpg_t < 3.5)
     assert np.degrees(np.abs(log.sync_errors[early])).max() > 5.0
