@@ -1,76 +1,109 @@
-"""The main job's paper flight (config/ + config/scenarios/paper_flight.yaml), flown in
-one process exactly as the main job builds it: the glide, the switch and the Eq. 19
-climb of paper_flight_eq19.yaml, per-beat state feedback from 3.5 s, the banked turn and
-its recovery as paths of constant-offset orbits (docs/beat_feedback.md). Checked against
-Section III's figures: about 40 deg of bank at 80-110 deg/s in 15-20 s, back within
-10 deg and 10 deg/s by 30 s, and the CPG synchronized within 0.2 deg while the offsets
-vary."""
+"""The paper's 30-s flight (Section III), flown in one process exactly as the main job
+builds it, in its two versions:
+
+* `paper_flight.yaml`, the main job's: the glide, the switch and the Eq. 19 climb, then
+  per-beat state feedback from 3.5 s, the banked turn and its recovery as paths of
+  constant-offset orbits (docs/beat_feedback.md). Checked against Section III's figures:
+  about 40 deg of bank at 80-110 deg/s in 15-20 s, back within 10 deg and 10 deg/s by
+  30 s, and the CPG synchronized within 0.2 deg while the offsets vary;
+* `paper_flight_eq19.yaml`, the paper's per-tick laws throughout: the figures the gain
+  search reached (docs/gain_search.md), a 40-deg turn at 58 deg/s.
+"""
+import functools
 import math
 import pathlib
 
 import numpy as np
 import pytest
 
+from cpg_bringup.analysis.metrics import mean_yaw_rate
 from cpg_bringup.main_job import fly_in_process
 from cpg_controller.scenario import load_scenario
 
-ROOT = pathlib.Path(__file__).resolve().parents[3]
-CONFIG = ROOT / 'config'
+CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'
+BOTH = ('paper_flight', 'paper_flight_eq19')
 
 
-@pytest.fixture(scope='module')
-def log():
-    scenario = load_scenario(CONFIG / 'scenarios' / 'paper_flight.yaml')
-    flight, _wall = fly_in_process(scenario, CONFIG)
-    return flight
-
-
-def window(log, t0, t1):
-    return (log.t >= t0) & (log.t <= t1)
+@functools.lru_cache(maxsize=None)
+def flown(name):
+    return fly_in_process(load_scenario(CONFIG / 'scenarios' / f'{name}.yaml'), CONFIG)[0]
 
 
 def heading_rate_deg_s(log, t0, t1):
-    w = window(log, t0, t1)
-    yaw = np.unwrap(log.euler[w, 2])
-    return math.degrees((yaw[-1] - yaw[0]) / (log.t[w][-1] - log.t[w][0]))
+    return math.degrees(mean_yaw_rate(log, t0, t1))
 
 
-def test_flies_30_s_without_ground_contact_or_nan(log):
+# -- both flights ------------------------------------------------------------------------
+@pytest.mark.parametrize('name', BOTH)
+def test_flies_30_s_without_ground_contact_or_nan(name):
+    log = flown(name)
     assert log.termination == '' and log.t[-1] == pytest.approx(30.0)
     assert np.all(np.isfinite(log.position_ned)) and np.all(np.isfinite(log.euler))
     assert np.min(-log.position_ned[:, 2]) > 5.0
 
 
-def test_glides_then_climbs_before_10_s(log):
+@pytest.mark.parametrize('name', BOTH)
+def test_glides_first_then_flaps(name):
+    log = flown(name)
     assert np.all(log.sigma[log.param_t < 1.5] == -1.0)
-    alt = -log.position_ned[:, 2]
-    w = window(log, 0.0, 10.0)
+    assert np.all(log.sigma[log.param_t > 2.1] == 1.0)
+    w = log.window(0.3, 1.5)                       # the held glide (after the CPG settles)
+    pitch = np.degrees(log.euler[w, 1])
+    assert pitch.min() > -30.0 and pitch.max() < 0.0
+    assert np.max(np.abs(np.degrees(log.rates_body[w, 1]))) < 60.0
+    # The transition: the body angle of attack stays below 90 deg.
+    tr = log.window(1.5, 4.0)
+    aoa = np.degrees(np.arctan2(log.velocity_body[tr, 2], log.velocity_body[tr, 0]))
+    assert aoa.max() < 80.0 and aoa.min() > -30.0
+
+
+@pytest.mark.parametrize('name', BOTH)
+def test_climbs_before_the_turn(name):
+    log = flown(name)
+    alt = log.altitude
+    w = log.window(0.0, 10.0)
     assert alt[w][-1] - alt[0] > 2.0
+    late = log.window(5.0, 10.0)
+    assert alt[late][-1] - alt[late][0] > 5.0      # about 1.6 m/s of climb
+    assert np.max(np.abs(np.degrees(log.euler[w, 0]))) < 1.0
 
 
-def test_banked_turn_15_to_20_s(log):
-    w = window(log, 15.0, 20.0)
-    roll = np.degrees(log.euler[w, 0])
-    assert 35.0 < roll.mean() < 50.0 and roll.min() > 30.0 and roll.max() < 50.0
-    assert 80.0 < heading_rate_deg_s(log, 15.0, 20.0) < 110.0
-
-
-def test_recovers_by_30_s(log):
-    w = window(log, 29.0, 30.0)
-    assert np.max(np.abs(np.degrees(log.euler[w, 0]))) < 10.0
+@pytest.mark.parametrize('name', BOTH)
+def test_recovers_by_30_s(name):
+    log = flown(name)
+    assert np.max(np.abs(np.degrees(log.euler[log.window(29.0, 30.0), 0]))) < 10.0
     assert abs(heading_rate_deg_s(log, 29.0, 30.0)) < 10.0
 
 
-def test_cpg_synchronized_while_the_offsets_vary(log):
+# -- the main job's flight ----------------------------------------------------------------
+def test_banked_turn_15_to_20_s():
+    log = flown('paper_flight')
+    roll = np.degrees(log.euler[log.window(15.0, 20.0), 0])
+    assert 35.0 < roll.mean() < 50.0 and roll.min() > 30.0 and roll.max() < 50.0
+    assert 80.0 < heading_rate_deg_s(log, 15.0, 20.0) < 110.0
+    # Also about the body's yaw axis (the other reading of "yaw rate").
+    r = np.degrees(log.rates_body[log.window(15.0, 20.0), 2]).mean()
+    assert 80.0 < r < 110.0
+
+
+def test_cpg_synchronized_while_the_offsets_vary():
     """Once the handover (3.5 - 4.05 s) has settled, the offsets move (the turn, the way
     back) and the largest synchronization error stays within the paper's 0.2 deg; with
-    them held (5 - 10 s) it is far smaller; before, the glide's bias steps, the switch and
+    them held (6 - 10 s) it is far smaller; before, the glide's bias steps, the switch and
     Eq. 19's within-beat feedback leave larger ones."""
+    log = flown('paper_flight')
     late = log.cpg_t >= 4.5
     assert np.degrees(np.abs(log.sync_errors[late])).max() < 0.2
-    moving = log.param_t >= 10.0
-    assert np.ptp(np.degrees(log.asym_delta[moving])) > 2.0
+    assert np.ptp(np.degrees(log.asym_delta[log.param_t >= 10.0])) > 2.0
     held = (log.cpg_t > 6.0) & (log.cpg_t < 10.0)
     assert np.degrees(np.abs(log.sync_errors[held])).max() < 0.02
     early = (log.cpg_t > 1.5) & (log.cpg_t < 3.5)
     assert np.degrees(np.abs(log.sync_errors[early])).max() > 5.0
+
+
+# -- the paper's per-tick laws throughout ---------------------------------------------------
+def test_eq19_banked_turn_15_to_20_s():
+    log = flown('paper_flight_eq19')
+    roll = np.degrees(log.euler[log.window(15.0, 20.0), 0])
+    assert 35.0 < roll.mean() < 45.0 and roll.min() > 30.0 and roll.max() < 50.0
+    assert 45.0 < heading_rate_deg_s(log, 15.0, 20.0) < 65.0
