@@ -509,12 +509,12 @@ class FlightController:
         return ref + np.clip(target - ref, -s.beat_input_limit, s.beat_input_limit)
 
     def _beat_corrections(self, vs: VehicleState, phase_step: float) -> np.ndarray:
-        """This tick's per-beat corrections (dDelta_0, d_asym, d_rho_ll) [rad].
+        """This tick's per-beat corrections (dDelta_0, d_asym, d_rho_ll, dDelta_32) [rad].
 
         A section is the tick nearest to the flap phase estimate crossing
-        beat_section_phase; there c_n = -K [y - y*, c_{n-1}] is set (rate- and size-
-        limited) and reached linearly by the end of the beat. phase_step: the CPG phase
-        this tick's command advances (2 pi f T_c)."""
+        beat_section_phase; there c_n = c* - K [y - y*, c_{n-1} - c*] is set (rate- and
+        size-limited) and reached linearly by the end of the beat. phase_step: the CPG
+        phase this tick's command advances (2 pi f T_c)."""
         s, st = self.settings, self.state
         since = (self.beat_section_estimate() - s.beat_section_phase) % (2.0 * math.pi)
         at_section = since < 0.5 * phase_step or since >= 2.0 * math.pi - 0.5 * phase_step

@@ -5,30 +5,38 @@ tick, and the body pitches +-4 deg and +-250 deg/s within each beat, so the offs
 CPG is given swing by tens of degrees at the flapping frequency and the coupled
 oscillators cannot follow them (docs/gain_search.md, section 4). Here the feedback acts
 once per wingbeat instead (`ControllerSettings.beat_feedback`): at the Poincare section
-the body state y_n sets three corrections c_n = (dDelta_0, d_asym, d_rho_ll), reached
-linearly over the beat, so the offsets move by at most a few degrees per beat.
+the body state y_n sets four corrections c_n = (dDelta_0, d_asym, d_rho_ll, dDelta_32),
+reached linearly over the beat, so the offsets move by at most a few degrees per beat.
 
-The design, all in one process:
+The straight design (`design`), all in one process:
 
 1. the flapping orbit with the per-tick laws of the given settings (default: the
    committed straight gains) as a starting point; Delta_0 set to the mean Delta_32 over
    its beat and those laws switched off (`--keep-laws` keeps them);
 2. the orbit with constant offsets (c = 0) by Newton shooting on the map
-   z_{n+1} = F(z_n, c_{n-1}, c_n) (z: the LoopMap state, body and CPG);
+   z_{n+1} = F(z_n, c_{n-1}, c_n) (z: the LoopMap state, body and CPG), optionally with
+   its section slid to a given flap phase (`--section-flap-phase-deg`, `--calibrate`);
 3. A = dF/dz, B_prev = dF/dc_{n-1}, B = dF/dc_n by central differences; the augmented
-   system xi_n = (z_n - z*, c_{n-1}) has A_a = [[A, B_prev], [0, 0]], B_a = [[B], [I]];
+   system xi_n = (z_n - z*, c_{n-1} - c*) has A_a = [[A, B_prev], [0, 0]], B_a = [[B], [I]];
 4. K from the discrete algebraic Riccati equation on (A_a / rho, B_a / rho) with
    rho = `--discount` slightly above 1, because the CPG's common phase is a multiplier
    of exactly 1 that no input moves (the plain DARE has no stabilizing solution then);
    the closed loop's other multipliers come out well inside 1 anyway;
 5. only the body columns of K and those of c_{n-1} are kept (the controller measures the
    body, not the CPG); the multipliers of A_a - B_a K_body are printed beside the full
-   state feedback's, and the nonlinear loop is flown from perturbed states.
+   state feedback's.
+
+The turn (`turn_path`, `--turn ROLL RATE`): banked constant-offset orbits by continuation
+(Newton on the orbit and c* together, with the roll and the mean heading rate as
+constraints), each with its own gain, written as scenario events that move y*, c*, the
+section phase and K along the path (`--t0`, `--step-s`, `--return-at`); `--scenario-out`
+writes a whole scenario around a base one (how config/scenarios/paper_flight.yaml was
+made, its header has the commands).
 
 Measured (docs/beat_feedback.md): open loop |mu| 2.53 (longitudinal) and 1.11 (lateral);
-with K_body every multiplier but the phase's inside 0.87.
+with K_body every multiplier but the phase's inside 0.86.
 
-Run:  python -m cpg_bringup.gains.beat_lqr [--r 10] [--write config/scenarios/x.yaml]
+Run:  python -m cpg_bringup.gains.beat_lqr [--r 10] [--write FILE] [--turn 40 90 ...]
 """
 from __future__ import annotations
 
