@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 
 import rclpy
 from cpg_interfaces.msg import CpgParameters
+from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
@@ -242,34 +242,6 @@ def command_to_msg(command, stamp, period_s: float) -> CpgParameters:
     msg.phase_followers = [b for _, b in pairs]
     msg.phase_offsets_rad = [float(command.phase_offsets_rad[k]) for k in pairs]
     return msg
-
-
-_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-def count_publications(node) -> dict:
-    """Wrap every publisher of `node` to count its messages, per topic.
-
-    The node prints the counts at exit (`published_counts {...}`) so that a run can
-    compare what was sent with what a recording holds.
-    """
-    counts = {}
-    for pub in node.publishers:
-        topic = pub.topic_name
-        counts.setdefault(topic, 0)
-
-        def counted(msg, _publish=pub.publish, _topic=topic):
-            # SIGINT/SIGTERM held back while the message goes out and is counted: the
-            # stop's KeyboardInterrupt landed between the two once (the recording held one
-            # more than was "sent"), and counting on the interrupt over-counted once.
-            held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-            try:
-                _publish(msg)
-                counts[_topic] += 1
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, held)
-        pub.publish = counted
-    return counts
 
 
 def main(args=None):

@@ -43,7 +43,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import signal
 import time
 
 import numpy as np
@@ -51,6 +50,7 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
 from cpg_interfaces.msg import CpgState
+from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -533,34 +533,6 @@ class CpgNetworkNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
         self._pub_diag.publish(arr)
-
-
-_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-def count_publications(node) -> dict:
-    """Wrap every publisher of `node` to count its messages, per topic.
-
-    The node prints the counts at exit (`published_counts {...}`) so that a run can
-    compare what was sent with what a recording holds.
-    """
-    counts = {}
-    for pub in node.publishers:
-        topic = pub.topic_name
-        counts.setdefault(topic, 0)
-
-        def counted(msg, _publish=pub.publish, _topic=topic):
-            # SIGINT/SIGTERM held back while the message goes out and is counted: the
-            # stop's KeyboardInterrupt landed between the two once (the recording held one
-            # more than was "sent"), and counting on the interrupt over-counted once.
-            held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-            try:
-                _publish(msg)
-                counts[_topic] += 1
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, held)
-        pub.publish = counted
-    return counts
 
 
 def main(args=None):
