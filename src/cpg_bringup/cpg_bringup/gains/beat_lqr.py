@@ -173,8 +173,10 @@ def section_phase(F: BeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
 def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, .1, .1, .1),
            q_cpg: float = 1e-3, q_input: float = 1.0, discount: float = 1.02,
            keep_laws: bool = False, rate_limit_deg: float = 0.0, log=print,
-           phase: float | None = None) -> Design:
-    """The straight design (module doc)."""
+           phase=None) -> Design:
+    """The straight design (module doc). phase: the section's flap phase [rad], or a
+    function of the constant-offset orbit's own section state that returns it (what
+    --calibrate uses: the flight's tick nearest to it), or None (the orbit's own)."""
     t0 = time.time()
     P = LoopMap(start)
     z = P.settle(beats=60)
@@ -200,6 +202,8 @@ def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, 
     orbit = find_periodic_orbit(lambda x: F(x, zero, zero), z, F.map.default_eps(), tol=1e-8,
                                 max_iter=20)
     zs, residual = orbit.x, orbit.residual
+    if callable(phase):
+        phase = phase(zs)
     if phase is not None:
         x, residual = banked_orbit(F, np.concatenate([zs, zero]), None, None, phase=phase,
                                    iters=12)
@@ -500,19 +504,24 @@ def main(argv=None) -> int:
             else float(value)
     phase = None if a.section_flap_phase_deg is None else math.radians(a.section_flap_phase_deg)
     shift = 0.0
+    found = {}
     if a.calibrate:
-        natural = design(start_settings(over), r=a.r, discount=a.discount,
-                         keep_laws=a.keep_laws, log=lambda m: None)
-        phase, err = calibrate(a.calibrate[0], float(a.calibrate[1]), flap_phase(natural.z_star))
-        print(f'# {a.calibrate[0]} at {a.calibrate[1]} s: control ticks at flap phase '
-              f'{math.degrees(phase):.2f} deg (the orbit\'s own section '
-              f'{math.degrees(flap_phase(natural.z_star)):.2f} deg), estimate error '
-              f'{math.degrees(err):.2f} deg')
+        def phase(z):
+            """The calibrating flight's tick phase nearest this orbit's own section."""
+            found['phase'], found['err'] = calibrate(a.calibrate[0], float(a.calibrate[1]),
+                                                     flap_phase(z))
+            print(f'# {a.calibrate[0]} at {a.calibrate[1]} s: control ticks at flap phase '
+                  f"{math.degrees(found['phase']):.2f} deg (the orbit's own section "
+                  f'{math.degrees(flap_phase(z)):.2f} deg), estimate error '
+                  f"{math.degrees(found['err']):.2f} deg")
+            return found['phase']
     d = design(start_settings(over), r=a.r, discount=a.discount, keep_laws=a.keep_laws,
                rate_limit_deg=a.rate_limit_deg, phase=phase)
     if a.calibrate:
-        shift = (phase - err) - d.settings.beat_section_phase
-        d.settings = d.settings.replace(beat_section_phase=phase - err)
+        phase = found['phase']                 # the turn's orbits are solved there too
+        section = phase - found['err']
+        shift = section - d.settings.beat_section_phase
+        d.settings = d.settings.replace(beat_section_phase=section)
     text = settings_yaml(d)
     if a.turn:
         path = turn_path(d, math.radians(a.turn[0]), math.radians(a.turn[1]), steps=a.steps,
