@@ -18,21 +18,23 @@ settings:
   mode: flapping
   frequency_hz: 9.090909090909092
   hold_frequency: true
-  # From `python -m cpg_bringup.gains.beat_lqr` (a discrete LQR on the linearized
-  # wingbeat map at the constant-offset orbit, R = 10 I, 4 inputs; its delta0_deg and the
-  # per-tick laws off are set at the handover below).
-  beat_section_phase_deg: -10.552250
+  # From `python -m cpg_bringup.gains.beat_lqr --calibrate
+  # config/scenarios/beat_feedback_straight.yaml 2.0` (a discrete LQR on the linearized
+  # wingbeat map at the constant-offset orbit whose section falls on this flight's control
+  # ticks, R = 10 I, 4 inputs; its delta0_deg and the per-tick laws off are set at the
+  # handover below).
+  beat_section_phase_deg: -11.108536
   beat_rate_limit_deg: 0.0
   beat_input_limit_deg: 10.0
-  beat_state_ref: [5.81997405, 0, 0.44453692, 0, 0.360868181, 0, -2.49417251, 0]
+  beat_state_ref: [5.80990842, 0, 0.458244561, 0, 0.354031919, 0, -2.45468762, 0]
   beat_input_ref: [0, 0, 0, 0]
   # K: rows delta0, asym, lead_lag_diff, lead_lag_phase_diff (the last beyond Eq. 18:
   # the two wings' Delta_32 apart); columns u v w roll pitch p q r, then the last beat's
   # 4 corrections.
-  beat_gain: [0.280857926, 0, -0.126224318, 0, -0.399442267, 0, -0.115244503, 0, 0.82990552, 0, 0, 0,
-              0, 0.0474507599, 0, 0.199349274, 0, 0.000758179354, 0, -0.00453767476, 0, 0.13584305, -0.136803743, -0.0173164541,
-              0, 0.0113569117, 0, -0.315032999, 0, 0.000587458513, 0, 0.0109557648, 0, 0.280914157, 0.313682923, 0.0375982008,
-              0, -0.104455108, 0, -0.946320182, 0, -0.0132689342, 0, -0.00682549537, 0, -0.426671659, -0.030443342, 0.187466623]
+  beat_gain: [0.295279367, 0, -0.114222355, 0, -0.400716749, 0, -0.115467236, 0, 0.904028413, 0, 0, 0,
+              0, 0.0456409523, 0, 0.183293775, 0, 0.000466082768, 0, -0.00472800188, 0, 0.125385615, -0.123046262, -0.0129898625,
+              0, 0.0141835123, 0, -0.289109061, 0, 0.000433890783, 0, 0.0108469088, 0, 0.283209653, 0.299092263, 0.0245075067,
+              0, -0.11346601, 0, -0.961289333, 0, -0.0122945607, 0, -0.00750568412, 0, -0.453503311, -0.0653114478, 0.203315916]
 timeline:
   # The handover: per-beat feedback on, the per-tick laws ramped out over 5 beats
   # (a switch would jump the offsets by up to 30 deg) and Delta_0 to the orbit's.
@@ -40,11 +42,12 @@ timeline:
   - {t: 2.0, ramp_s: 0.55, set: {k_theta: 0.0, k_q: 0.0, delta0_deg: -147.334556, k_r: 0.0,
                                  k_phi: 0.0, k_p: 0.0, k_asym_phi: 0.0, k_asym_p: 0.0}}
   - {t: 2.55, set: {yaw_damping: false, roll_hold: false}}
-  # Offsets that vary: a longitudinal push (Delta_0 + 0.5 deg for 2 s) and a lateral
+  # Offsets that vary: a longitudinal push (Delta_0 + 0.25 deg for 2 s) and a lateral
   # push (the Eq. 20 asymmetry 1 deg for 2 s), each taken out again by the per-beat
   # loop. (The regulator has no integral action: a lasting Delta_0 offset d settles
-  # with a correction of about -7.7 d, docs/beat_feedback.md.)
-  - {t: 8.0, label: longitudinal push, ramp_s: 1.0, set: {delta0_deg: -146.834556}}
+  # with a correction of about -7.7 d, docs/beat_feedback.md; + 0.4 deg for 2 s already
+  # drives u 0.7 m/s up and departs: the longitudinal margin is thin.)
+  - {t: 8.0, label: longitudinal push, ramp_s: 1.0, set: {delta0_deg: -147.084556}}
   - {t: 10.0, ramp_s: 1.0, set: {delta0_deg: -147.334556}}
   - {t: 14.0, label: lateral push, ramp_s: 1.0, set: {asym_delta_deg: 1.0}}
   - {t: 16.0, ramp_s: 1.0, set: {asym_delta_deg: 0.0}}

@@ -24,6 +24,10 @@ settings:
   amp_lead_lag_deg: 45.0
   bias_lead_lag_deg: 16.0
   bias_pitch_deg: -10.0
+  # sigma from -1 to +1 in 0.2 s: the oscillators regrow from their rest radius
+  # (1e-3 rho) in about ln(1e3) / lambda = 0.23 s at lambda = 30, before the glide PD
+  # has faded out.
+  transition_s: 0.2
 timeline:
   # Glide to flapping at 1.5 s: sigma ramps over transition_s; the glide PD keeps
   # holding the pitch while the oscillation regrows and fades out over

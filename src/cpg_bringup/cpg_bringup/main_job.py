@@ -325,7 +325,8 @@ def topic_counts(run_dir: pathlib.Path, recorded: dict) -> dict:
 
 def analyse(log, scenario, run_dir: pathlib.Path, label: str) -> dict:
     from .analysis import figures, metrics
-    windows = {'ascent': (0.0, 10.0), 'climb_before_turn': (5.0, 10.0),
+    windows = {'glide': (0.0, 1.5), 'ascent': (0.0, 10.0), 'climb_before_turn': (5.0, 10.0),
+               'per_beat_before_turn': (7.5, 10.0),
                'turn_entry': (10.0, 15.0),
                'turn_steady': (15.0, 20.0), 'recovery': (20.0, scenario.duration_s),
                'final_2s': (max(0.0, scenario.duration_s - 2.0), scenario.duration_s)}

@@ -23,6 +23,15 @@ def design():
 
 
 @pytest.fixture(scope='module')
+def calibrated():
+    """The design the straight scenario carries: calibrated on its own flight at 2 s."""
+    d, _phase, _shift = beat_lqr.calibrated_design(
+        beat_lqr.start_settings(), CONFIG / 'scenarios' / 'beat_feedback_straight.yaml', 2.0,
+        log=lambda m: None)
+    return d
+
+
+@pytest.fixture(scope='module')
 def log():
     scenario = load_scenario(CONFIG / 'scenarios' / 'beat_feedback_straight.yaml')
     flight, _wall = fly_in_process(scenario, CONFIG)
@@ -42,8 +51,10 @@ def test_design_stabilizes_the_constant_offset_orbit(design):
     assert np.all(k[0, [1, 3, 5, 7]] == 0.0) and np.all(k[1:, [0, 2, 4, 6]] == 0.0)
 
 
-def test_committed_gains_are_the_designs(design):
-    """The scenario's gains are what `python -m cpg_bringup.gains.beat_lqr` prints."""
+def test_committed_gains_are_the_designs(calibrated):
+    """The scenario's gains are what `python -m cpg_bringup.gains.beat_lqr --calibrate
+    config/scenarios/beat_feedback_straight.yaml 2.0` prints."""
+    design = calibrated
     scenario = load_scenario(CONFIG / 'scenarios' / 'beat_feedback_straight.yaml')
     s = scenario.settings_at(0.0)
     # To 1e-4: the design differentiates a flown map numerically, and a fresh clone on

@@ -2,7 +2,7 @@
 builds it, in its two versions:
 
 * `paper_flight.yaml`, the main job's: the glide, the switch and the Eq. 19 climb, then
-  per-beat state feedback from 3.5 s, the banked turn and its recovery as paths of
+  per-beat state feedback from 6 s, the banked turn and its recovery as paths of
   constant-offset orbits (docs/beat_feedback.md). Checked against Section III's figures:
   about 40 deg of bank at 80-110 deg/s in 15-20 s, back within 10 deg and 10 deg/s by
   30 s, and the CPG synchronized within 0.2 deg while the offsets vary;
@@ -87,18 +87,42 @@ def test_banked_turn_15_to_20_s():
 
 
 def test_cpg_synchronized_while_the_offsets_vary():
-    """Once the handover (3.5 - 4.05 s) has settled, the offsets move (the turn, the way
+    """Once the handover (6 - 6.55 s) has settled, the offsets move (the turn, the way
     back) and the largest synchronization error stays within the paper's 0.2 deg; with
-    them held (6 - 10 s) it is far smaller; before, the glide's bias steps, the switch and
-    Eq. 19's within-beat feedback leave larger ones."""
+    them held (8.5 - 10 s) it is far smaller. In the glide the oscillators rest
+    synchronized (bias changes do not touch them, docs/cpg_network.md); between the switch
+    and the handover Eq. 19's within-beat feedback leaves large errors."""
     log = flown('paper_flight')
-    late = log.cpg_t >= 4.5
+    late = log.cpg_t >= 7.5
     assert np.degrees(np.abs(log.sync_errors[late])).max() < 0.2
     assert np.ptp(np.degrees(log.asym_delta[log.param_t >= 10.0])) > 2.0
-    held = (log.cpg_t > 6.0) & (log.cpg_t < 10.0)
+    held = (log.cpg_t > 8.5) & (log.cpg_t < 10.0)
     assert np.degrees(np.abs(log.sync_errors[held])).max() < 0.02
-    early = (log.cpg_t > 1.5) & (log.cpg_t < 3.5)
+    glide = log.cpg_t < 1.5
+    assert np.degrees(np.abs(log.sync_errors[glide])).max() < 0.05
+    early = (log.cpg_t > 1.5) & (log.cpg_t < 6.0)
     assert np.degrees(np.abs(log.sync_errors[early])).max() > 5.0
+
+
+@pytest.mark.parametrize('du, dpitch_deg', [(-0.2, 0.0), (0.0, 2.0)])
+def test_a_different_start_flies_the_same_turn(du, dpitch_deg):
+    """Not calibrated to its own start: 0.2 m/s slower, or 2 deg more pitched, the flight
+    still turns at 30-50 deg and recovers (the controller's phase estimate no longer
+    depends on the glide's history, docs/beat_feedback.md)."""
+    import yaml
+
+    from cpg_controller.scenario import scenario_from_mapping
+    data = yaml.safe_load((CONFIG / 'scenarios' / 'paper_flight.yaml').read_text())
+    ini = data['initial_state']
+    v = np.array(ini['velocity_body_m_s'], float)
+    ini['velocity_body_m_s'] = (v * (1.0 + du / np.linalg.norm(v))).tolist()
+    ini['euler_deg'][1] += dpitch_deg
+    log = fly_in_process(scenario_from_mapping(data, 'perturbed'), CONFIG)[0]
+    assert log.termination == '' and log.t[-1] == pytest.approx(30.0)
+    roll = np.degrees(log.euler[log.window(15.0, 20.0), 0])
+    assert 30.0 < roll.mean() < 50.0
+    assert 80.0 < heading_rate_deg_s(log, 15.0, 20.0) < 110.0
+    assert np.max(np.abs(np.degrees(log.euler[log.window(29.0, 30.0), 0]))) < 10.0
 
 
 # -- the paper's per-tick laws throughout ---------------------------------------------------

@@ -5,8 +5,10 @@ std_msgs/Header header
 float64 frequency_hz
 float64 sigma
 
-# Oscillator i: Hopf state x_i = (u_i - a_i, v_i) of Eq. (1), the joint command it
-# drives after the pattern layer, and that command's exact time derivative.
+# Oscillator i: Hopf state x_i of Eq. (1) (u_i - a_i, v_i once the last bias change
+# has settled: the command is a_i + b_i + x_i1 through the pattern layer, b_i the
+# offset of a bias change decaying at the convergence rate), the joint command it
+# drives, and that command's exact time derivative.
 string[] joint_names
 float64[] x
 float64[] v

@@ -14,12 +14,17 @@ it by Newton's method and integrates the smooth pieces separately, so that the
 discontinuous right-hand side costs no accuracy.
 
 Continuity of the commands when parameters change (`set_parameters`): the state x is
-kept, except that a bias change a -> a' of a joint with the identity pattern shifts
-x1 by a - a' so that u = x1 + a' is continuous (the oscillator then returns to the
-new centre at the convergence rate). For a joint with another pattern, the jump
-a - a' goes into an output offset b_i that decays as b' = -lambda b (included in the
-velocity). Changes of rho, omega, sigma, k, lambda, delta and the offsets leave x (so
-the commands) continuous; they change only the right-hand side.
+always kept. A bias change a -> a' of joint i puts the jump a - a' into an output
+offset b_i that decays as b' = -lambda b (included in the velocity): the command
+u_i = a_i + b_i + x_i1 (through the pattern) is continuous and reaches the new centre
+at the convergence rate, as Eq. (1)'s u would, but the oscillator itself is not
+touched. Shifting x_i1 instead (u continuous through x) would turn every bias change
+into a phase kick of that oscillator alone: a synchronization error of the size of
+the change (23 deg at the glide's bias steps), and, while gliding at the rest radius
+(1e-9 rho), a phase set by the bias history instead of by omega, so that flapping
+would come back at an unpredictable phase (docs/cpg_network.md). Changes of rho,
+omega, sigma, k, lambda, delta and the offsets leave x (so the commands) continuous;
+they change only the right-hand side.
 
 Numpy only (no rclpy).
 """
@@ -44,6 +49,8 @@ TABLE1_AMPLITUDE_DEG = {'flap': 50.0, 'pitch': 30.0, 'lead_lag': 15.0, 'wing_fol
 TABLE1_BIAS_DEG = {'flap': 0.0, 'pitch': 0.0, 'lead_lag': -5.0, 'wing_fold': 0.0}
 TABLE1_COUPLING_GAIN = 50.0
 TABLE1_CONVERGENCE_RATE = 10.0
+# While gliding each |x_i| is kept >= this * rho_i (CpgNetwork, docs/cpg_network.md).
+REST_RADIUS_FRACTION = 1e-3
 
 
 def joint_kind(joint: str) -> str:
@@ -277,8 +284,12 @@ class CpgNetwork:
     graph: a `CpgGraph`. params: `CpgParameters` (default: `CpgParameters.defaults`).
     patterns: pattern per joint name (default identity). state: initial x (N, 2) [rad];
     else rng (numpy Generator): random x_i with components uniform in
-    [-1.5 rho_i, 1.5 rho_i]; else the synchronized limit cycle at phase 0 of joint 0.
-    t: initial time [s].
+    [-1.5 rho_i, 1.5 rho_i]; else the synchronized limit cycle at phase 0 of joint 0, of
+    the parameters the network first runs with: `set_parameters` before the first `step`
+    starts it again on the new parameters' cycle (at rest, x = 0, if they glide), so that
+    a network built with defaults and handed its flight's first parameter set (the CPG
+    node's first cpg_parameters, the closed loop's first command) starts where that
+    flight starts, not on Table 1's cycle. t: initial time [s].
 
     split_cycle_switching: what switches Omega in Eq. (3). 'own': every oscillator on the
     sign of its own v_i, literally as Eq. (3) reads for one oscillator. In a coupled
@@ -293,28 +304,28 @@ class CpgNetwork:
     flap joints are those of Eq. (3); the other joints keep their offsets to the flap in
     the flap's warped phase.
 
-    rest_radius_fraction (default 1e-9): while sigma <= 0 (gliding) the state decays
-    towards the fixed point like exp(-lambda t), and with sigma back at +1 it grows back
-    like exp(+lambda t): left alone, a glide of T seconds would take about T seconds to
-    recover (and after about 70 s at lambda = 10 the state underflows to exactly 0, from
-    which Eq. 1 never restarts). So while sigma <= 0 each |x_i| is kept at least
-    rest_radius_fraction * rho_i (its phase kept): the joints rest within 1e-9 rho of
-    their biases, and flapping returns in about ln(1e9) / lambda = 2.1 s at lambda = 10
-    whatever the glide's length. This is this project's addition to Eq. (1); 0 turns it
-    off.
+    rest_radius_fraction (default REST_RADIUS_FRACTION = 1e-3): while sigma <= 0
+    (gliding) the state decays towards the fixed point like exp(-lambda t), and with sigma
+    back at +1 it grows back like exp(+lambda t): left alone, a glide of T seconds would
+    take about T seconds to recover (and after about 70 s at lambda = 10 the state
+    underflows to exactly 0, from which Eq. 1 never restarts). So while sigma <= 0 each
+    |x_i| is kept at least rest_radius_fraction * rho_i (its phase kept): the joints rest
+    within 1e-3 rho of their biases (0.05 deg of a 50-deg flap) and flapping returns in
+    about ln(1e3) / lambda = 0.23 s at lambda = 30, 0.69 s at lambda = 10, whatever the
+    glide's length. This is this project's addition to Eq. (1); 0 turns it off.
     """
 
     def __init__(self, graph: CpgGraph, params: CpgParameters | None = None,
                  patterns: Mapping[str, Pattern] | None = None, state=None,
                  rng: np.random.Generator | None = None, t: float = 0.0,
-                 split_cycle_switching: str = 'common', rest_radius_fraction: float = 1e-9):
+                 split_cycle_switching: str = 'common', rest_radius_fraction: float = REST_RADIUS_FRACTION):
         if split_cycle_switching not in ('common', 'own'):
             raise ValueError(f'split_cycle_switching = {split_cycle_switching!r}; accepted: '
                              "'common', 'own'")
         self.split_cycle_switching = split_cycle_switching
-        if not (0.0 <= rest_radius_fraction < 1e-3):
+        if not (0.0 <= rest_radius_fraction <= 1e-2):
             raise ValueError(f'rest_radius_fraction = {rest_radius_fraction!r}: accepted '
-                             '0 (off) to 1e-3')
+                             '0 (off) to 1e-2')
         self.rest_radius_fraction = float(rest_radius_fraction)
         self.graph = graph
         n = len(graph.joints)
@@ -344,14 +355,21 @@ class CpgNetwork:
         elif rng is not None:
             x = rng.uniform(-1.5, 1.5, size=(n, 2)) * self._rho[:, None]
         else:
-            phi = graph.potentials(offs)
-            r = self._rho * math.sqrt(max(params.sigma, 0.0))
-            x = np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+            x = self._synchronized_cycle()
+        # The default start follows the parameters the network first runs with (class doc).
+        self._on_first_parameters = state is None and rng is None
         self._x = x.reshape(-1).copy()
         self._upper = self._switch @ self._x >= 0.0
         self._b = np.zeros(n)
         self.t = float(t)
         self._a_matrix = None
+
+    def _synchronized_cycle(self) -> np.ndarray:
+        """x (N, 2) on the synchronized cycle of the current parameters, joint 0 at phase 0
+        (at the rest point x = 0 for sigma <= 0)."""
+        phi = self.graph.potentials(self._offsets)
+        r = self._rho * math.sqrt(max(self._sigma, 0.0))
+        return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
 
     # -- parameters --------------------------------------------------------------------
     @property
@@ -412,11 +430,12 @@ class CpgNetwork:
         self._load(p, offs)
         if self._delta and (delta_old == 0.0 or not np.array_equal(switch_old, self._switch)):
             self._upper = self._switch @ self._x >= 0.0
-        jump = a_old - self._a
-        if np.any(jump != 0.0):
-            ident = np.array([pt.identity for pt in self.patterns])
-            self._x[0::2] += np.where(ident, jump, 0.0)
-            self._b += np.where(ident, 0.0, jump)
+        if self._on_first_parameters:
+            # Not yet stepped from the default start: start on these parameters' cycle.
+            self._x = self._synchronized_cycle().reshape(-1)
+            self._upper = self._switch @ self._x >= 0.0
+            return
+        self._b += a_old - self._a         # the oscillators are not touched (module doc)
 
     def _matrix(self, upper: np.ndarray) -> np.ndarray:
         """The linear part of the right-hand side for the half-cycles `upper`."""
@@ -463,6 +482,7 @@ class CpgNetwork:
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f'step h = {h!r}: must be finite and > 0')
         x_old, upper_old = self._x, self._upper
+        self._on_first_parameters = False
         if self._delta == 0.0:
             self._x = self._rk4(self._x, h, self._matrix(self._upper))
         else:
@@ -474,9 +494,21 @@ class CpgNetwork:
                 f'for these parameters (see check_step_size)?')
         if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
             self._floor_radius()
-        if self._pattern_joints:
-            self._b *= math.exp(-self._lam * h)
+        self._b *= math.exp(-self._lam * h)
         self.t += h
+
+    def _rest_velocity(self, xd: np.ndarray) -> None:
+        """At the rest floor the state moves along its circle (the floor takes back every
+        inward step): drop the inward radial part of x' there, in place, so that the
+        velocities stay the derivatives of the motion the outputs make."""
+        x1, x2 = self._x[0::2], self._x[1::2]
+        r = np.hypot(x1, x2)
+        on = (r > 0.0) & (r <= self.rest_radius_fraction * self._rho * (1.0 + 1e-9))
+        if np.any(on):
+            radial = np.where(on, (x1 * xd[0::2] + x2 * xd[1::2]) / np.where(on, r, 1.0), 0.0)
+            inward = np.minimum(radial, 0.0) / np.where(on, r, 1.0)
+            xd[0::2] -= inward * x1
+            xd[1::2] -= inward * x2
 
     def _floor_radius(self) -> None:
         """While gliding, keep |x_i| >= rest_radius_fraction * rho_i (see the class doc)."""
@@ -537,7 +569,8 @@ class CpgNetwork:
     # -- outputs -----------------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
-        """x (N, 2) = (u - a, v) per joint [rad], a copy."""
+        """x (N, 2) per joint [rad], a copy: the oscillator of Eq. (1), whose command is
+        u = a + b + x1 (b: the decaying offset of the last bias changes, module doc)."""
         return self._x.reshape(self._n, 2).copy()
 
     @property
@@ -550,8 +583,10 @@ class CpgNetwork:
         Velocities are exact time derivatives of the positions along the ODE.
         """
         xd = self._rhs(self._x, self._matrix(self._upper))
-        pos = self._a + self._x[0::2]
-        vel = xd[0::2].copy()
+        if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
+            self._rest_velocity(xd)
+        pos = self._a + self._b + self._x[0::2]
+        vel = xd[0::2] - self._lam * self._b
         for k in self._pattern_joints:
             dp, dv = apply_pattern(self.patterns[k], self._x[2 * k:2 * k + 2], xd[2 * k:2 * k + 2])
             pos[k] = self._a[k] + self._b[k] + dp

@@ -7,7 +7,7 @@ from cpg_network_testing import crossing_times, fundamental, run
 
 from cpg_network.graph import CpgGraph
 from cpg_network.hopf import half_cycle_durations, hopf_rhs, split_cycle_sigma
-from cpg_network.network import CpgNetwork, CpgParameters
+from cpg_network.network import REST_RADIUS_FRACTION, CpgNetwork, CpgParameters
 
 OMEGA = 2.0 * math.pi * 9.0
 
@@ -48,16 +48,18 @@ def test_sigma_minus_one_converges_to_bias(state):
     net = single(state, sigma=-1.0, bias=-0.2)
     run(net, 2.5)
     pos, vel = net.outputs()
-    # At rest up to the rest floor |x| = 1e-9 rho (CpgNetwork's rest_radius_fraction).
-    assert pos[0] == pytest.approx(-0.2, abs=0.7e-9 * 1.001)
-    assert abs(vel[0]) <= OMEGA * 0.7e-9 * 1.01
+    # At rest up to the rest floor |x| = REST_RADIUS_FRACTION rho.
+    floor = REST_RADIUS_FRACTION * 0.7
+    assert pos[0] == pytest.approx(-0.2, abs=floor * 1.001)
+    assert np.hypot(*net.state[0]) == pytest.approx(floor, rel=1e-9)
+    assert abs(vel[0]) <= OMEGA * floor * 1.01
 
 
 def test_flapping_returns_after_a_long_glide():
-    """The rest floor bounds the recovery time: ln(1e9) / lambda = 2.1 s at lambda = 10."""
+    """The rest floor bounds the recovery time: ln(1e3) / lambda = 0.69 s at lambda = 10."""
     net = single((0.7, 0.0), bias=0.0, sigma=-1.0)
     run(net, 12.0)
-    assert abs(net.outputs()[0][0]) < 1e-9
+    assert abs(net.outputs()[0][0]) <= REST_RADIUS_FRACTION * 0.7 * 1.001
     p = net.parameters
     net.set_parameters(p.updated(sigma=1.0))
     ts, pos, _ = run(net, 2.6)

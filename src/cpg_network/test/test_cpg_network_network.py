@@ -6,8 +6,8 @@ import pytest
 from cpg_network_testing import fundamental, run, wrap
 
 from cpg_network.graph import configuration_a, two_segment_wing
-from cpg_network.network import (CpgNetwork, CpgParameters, NetworkConfig, check_step_size,
-                                 from_flat, to_flat)
+from cpg_network.network import (REST_RADIUS_FRACTION, CpgNetwork, CpgParameters,
+                                 NetworkConfig, check_step_size, from_flat, to_flat)
 from cpg_network.pattern import FourierPattern, SplitCyclePattern
 
 D = math.radians
@@ -129,12 +129,14 @@ def test_sigma_switch_glides_at_bias_and_restores_flapping_continuously():
     ts, pos, vel = run(net, 2.5, h)
     pieces.append((pos, vel))
     a = np.array([p.biases_rad[j] for j in G.joints])
-    assert np.allclose(pos[-1], a, atol=1e-8)
-    assert np.all(np.abs(vel[-1]) < 1e-6)
+    rho = np.array([p.amplitudes_rad[j] for j in G.joints])
+    # At rest on the floor: within REST_RADIUS_FRACTION rho of the bias, turning at omega.
+    floor = REST_RADIUS_FRACTION * rho
+    assert np.all(np.abs(pos[-1] - a) <= floor * 1.001)
+    assert np.all(np.abs(vel[-1]) <= p.omega_rad_s * floor * 1.01)
     switch(1.0)
     ts, pos, vel = run(net, 5.0, h)
     pieces.append((pos, vel))
-    rho = np.array([p.amplitudes_rad[j] for j in G.joints])
     ts2, pos2, _ = run(net, 1.0, h)
     for n in range(len(G.joints)):
         _, amp, _ = fundamental(ts2, pos2[:, n], p.omega_rad_s)
@@ -171,17 +173,29 @@ def test_parameter_changes_keep_commands_continuous():
     run(net, 1.0)
     h = 1e-3
     prev_pos = None
+    slack, lift = 1e-9, 0.0
     for k in range(3000):
         if k % 37 == 0:
             before, _ = net.outputs()
+            old_rho = np.array([net.parameters.amplitudes_rad[j] for j in G.joints])
             net.set_parameters(random_change(net.parameters, rng))
             after, _ = net.outputs()
             assert np.allclose(before, after, atol=1e-12, rtol=0), k
+            # The one discrete move: gliding, a larger rho lifts the rest floor under the
+            # state (by REST_RADIUS_FRACTION of the change) at the next step.
+            rho = np.array([net.parameters.amplitudes_rad[j] for j in G.joints])
+            glide = net.parameters.sigma <= 0.0
+            lift = REST_RADIUS_FRACTION * np.maximum(rho - old_rho, 0.0) if glide else 0.0
         pos, vel = net.outputs()
+        if net.parameters.sigma <= 0.0:
+            # On the rest floor the motion is the projection's: resolved to 1 % of the floor.
+            rho = np.array([net.parameters.amplitudes_rad[j] for j in G.joints])
+            slack = slack + 1e-2 * REST_RADIUS_FRACTION * rho
         if prev_pos is not None:
             vmax = np.maximum(np.abs(vel), np.abs(prev_vel))
-            assert np.all(np.abs(pos - prev_pos) <= 2.0 * vmax * h + 1e-9), k
+            assert np.all(np.abs(pos - prev_pos) <= 2.0 * vmax * h + slack), k
         prev_pos, prev_vel = pos, vel
+        slack, lift = 1e-9 + lift, 0.0       # the lift shows over the coming step
         net.step(h)
 
 
@@ -284,3 +298,54 @@ def test_step_size_check_and_failed_step_keeps_the_state():
             state = net.state
             net.step(1e-3)
     assert np.all(np.isfinite(net.state)) and np.array_equal(net.state, state)
+
+
+def test_bias_change_leaves_the_oscillators_and_their_synchronization_untouched():
+    """A bias jump goes into the output offset b (b' = -lambda b): the oscillator states of
+    two networks, one with the change, stay identical, and the outputs differ by exactly
+    (a - a') exp(-lambda t)."""
+    net = CpgNetwork(G, rng=np.random.default_rng(5))
+    run(net, 0.5)
+    ref = net.copy()
+    p = net.parameters
+    jump = {'right_flap': D(12), 'left_lead_lag': D(-30)}
+    net.set_parameters(p.updated(biases_rad={j: p.biases_rad[j] + d for j, d in jump.items()}))
+    lam, h = p.convergence_rate, 1e-3
+    for k in range(400):
+        assert np.array_equal(net.state, ref.state)
+        assert np.array_equal(net.sync_errors(), ref.sync_errors())
+        diff = net.outputs()[0] - ref.outputs()[0]
+        for n, j in enumerate(G.joints):
+            expect = jump.get(j, 0.0) * (1.0 - math.exp(-lam * k * h))
+            assert diff[n] == pytest.approx(expect, abs=1e-12), (k, j)
+        net.step(h)
+        ref.step(h)
+
+
+def test_default_start_follows_the_first_parameters():
+    """Built with the default state, the first set_parameters before any step starts the
+    network on the new parameters' cycle: at rest at the biases if they glide, on the
+    synchronized cycle of the new amplitudes and offsets if they flap. An explicit or
+    random start is kept, and after the first step the usual continuity applies."""
+    p = CpgParameters.defaults(G)
+    glide = p.updated(sigma=-1.0, biases_rad={'right_lead_lag': D(16), 'left_lead_lag': D(16)})
+    net = CpgNetwork(G)
+    net.set_parameters(glide)
+    a = np.array([glide.biases_rad[j] for j in G.joints])
+    assert np.array_equal(net.outputs()[0], a)
+    assert np.all(net.sync_errors() == 0.0)
+    flap = p.updated(amplitudes_rad={'right_pitch': D(20)},
+                     phase_offsets_rad={('right_pitch', 'right_flap'): D(-60)})
+    net = CpgNetwork(G)
+    net.set_parameters(flap)
+    assert np.hypot(*net.state[G.index('right_pitch')]) == pytest.approx(D(20), rel=1e-12)
+    assert np.max(np.abs(net.sync_errors())) < 1e-12
+    start = CpgNetwork(G).state
+    given = CpgNetwork(G, state=start)
+    given.set_parameters(glide)
+    assert np.array_equal(given.state, start)
+    net = CpgNetwork(G)
+    net.step(1e-3)
+    before = net.outputs()[0]
+    net.set_parameters(glide)
+    assert np.allclose(net.outputs()[0], before, atol=1e-15, rtol=0)

@@ -20,6 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from cpg_network.graph import JOINTS_ONE_SEGMENT  # noqa: E402
+from cpg_network.network import REST_RADIUS_FRACTION  # noqa: E402
 from cpg_network.node import CpgNetworkNode  # noqa: E402
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -300,7 +301,9 @@ def test_sigma_switch_and_split_cycle_through_set_parameters(harness_factory):
     n0 = len(h.cmds)
     spin_cpg_time(h, 2.5)
     t, pos, vel = received(h, n0)
-    assert np.all(np.abs(pos[-1] - bias) < 1e-8) and np.all(np.abs(vel[-1]) < 1e-6)
+    floor = REST_RADIUS_FRACTION * np.radians([50, 30, 15, 50, 30, 15])
+    assert np.all(np.abs(pos[-1] - bias) <= floor * 1.001)
+    assert np.all(np.abs(vel[-1]) <= 2 * np.pi * 9.0 * floor * 1.01)
     # Flapping again: amplitude back, with no jump anywhere in the commands.
     assert h.node.set_parameters([Parameter('sigma', value=1.0)])[0].successful
     spin_cpg_time(h, 3.0)

@@ -328,6 +328,29 @@ def calibrate(scenario_file, until_s: float, natural: float) -> tuple[float, flo
     return float(natural + d[np.argmin(np.abs(d))]), err
 
 
+def calibrated_design(start: ControllerSettings, scenario_file, until_s: float, log=print,
+                      **kw):
+    """`design` with its orbit's section slid to the control-tick phase of a flight (that
+    scenario flown to until_s) and the section setting corrected by the estimate's error
+    there. Returns (design, tick phase, shift) [rad]; shift: how far the section setting
+    moved from the design's own (the same is to be added to each turn waypoint's)."""
+    found = {}
+
+    def phase(z):
+        """The calibrating flight's tick phase nearest this orbit's own section."""
+        found['phase'], found['err'] = calibrate(scenario_file, until_s, flap_phase(z))
+        log(f'# {scenario_file} at {until_s:g} s: control ticks at flap phase '
+            f"{math.degrees(found['phase']):.2f} deg (the orbit's own section "
+            f'{math.degrees(flap_phase(z)):.2f} deg), estimate error '
+            f"{math.degrees(found['err']):.2f} deg")
+        return found['phase']
+
+    d = design(start, phase=phase, log=log, **kw)
+    own = d.settings.beat_section_phase
+    d.settings = d.settings.replace(beat_section_phase=found['phase'] - found['err'])
+    return d, found['phase'], d.settings.beat_section_phase - own
+
+
 def _vec(values) -> str:
     return '[' + ', '.join('%.9g' % (v if abs(v) > 1e-9 else 0.0) for v in values) + ']'
 
@@ -375,11 +398,13 @@ def path_timeline(path: list, t0: float, step_s: float, label: str) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def handover_events(t: float, delta0: float) -> str:
+def handover_events(t: float, delta0: float, also: dict | None = None) -> str:
     """Timeline events that hand a flight from the per-tick laws over to per-beat feedback:
     on at t, the per-tick gains ramped out over 5 beats (a switch would jump the offsets by
-    up to 30 deg), Delta_0 to the constant-offset orbit's."""
-    return (f'  - {{t: {t:g}, label: per-beat feedback, set: {{beat_feedback: true}}}}\n'
+    up to 30 deg), Delta_0 to the constant-offset orbit's. `also`: settings the design was
+    made with (`--set`), switched at t too, so that the flight flies the designed loop."""
+    extra = ''.join(f', {k}: {v}' for k, v in (also or {}).items())
+    return (f'  - {{t: {t:g}, label: per-beat feedback, set: {{beat_feedback: true{extra}}}}}\n'
             f'  - {{t: {t:g}, ramp_s: 0.55, set: {{k_theta: 0.0, k_q: 0.0, delta0_deg: '
             f'{math.degrees(delta0):.6f}, k_r: 0.0, k_phi: 0.0, k_p: 0.0, k_asym_phi: 0.0, '
             f'k_asym_p: 0.0}}}}\n'
@@ -387,9 +412,11 @@ def handover_events(t: float, delta0: float) -> str:
 
 
 def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: float,
-                                d: Design, turn_events: str, command: str) -> str:
+                                d: Design, turn_events: str, command: str,
+                                handover_set: dict | None = None) -> str:
     """A scenario file's text: `base_file`'s initial state, settings and events before
-    cut_s, the per-beat settings of `d`, the handover at handover_s and `turn_events`."""
+    cut_s, the per-beat settings of `d`, the handover at handover_s (with the settings
+    `handover_set`) and `turn_events`."""
     import yaml
     base = yaml.safe_load(pathlib.Path(base_file).read_text())
     s = d.settings
@@ -415,7 +442,8 @@ def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: 
         if float(ev['t']) < cut_s:
             lines.append('  - ' + yaml.safe_dump(ev, default_flow_style=True,
                                                  width=1000).strip())
-    return '\n'.join(lines) + '\n' + handover_events(handover_s, s.delta0) + turn_events
+    return '\n'.join(lines) + '\n' + handover_events(handover_s, s.delta0, handover_set) \
+        + turn_events
 
 
 def flight_figure(log, path, handover_s: float = 4.0) -> float:
@@ -457,7 +485,8 @@ def main(argv=None) -> int:
     ap.add_argument('--rate-limit-deg', type=float, default=0.0,
                     help='beat_rate_limit of the designed settings [deg per beat]; 0: none')
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
-                    help='override a start setting (people units), e.g. coupling_gain=150')
+                    help='override a start setting (people units), e.g. coupling_gain=150; '
+                         'with --scenario-out also set in the flight at the handover')
     ap.add_argument('--write', default=None, help='write the settings block to this file')
     ap.add_argument('--scenario-out', nargs=4, default=None,
                     metavar=('BASE', 'NAME', 'HANDOVER_S', 'FILE'),
@@ -504,24 +533,13 @@ def main(argv=None) -> int:
             else float(value)
     phase = None if a.section_flap_phase_deg is None else math.radians(a.section_flap_phase_deg)
     shift = 0.0
-    found = {}
+    kw = dict(r=a.r, discount=a.discount, keep_laws=a.keep_laws, rate_limit_deg=a.rate_limit_deg)
     if a.calibrate:
-        def phase(z):
-            """The calibrating flight's tick phase nearest this orbit's own section."""
-            found['phase'], found['err'] = calibrate(a.calibrate[0], float(a.calibrate[1]),
-                                                     flap_phase(z))
-            print(f'# {a.calibrate[0]} at {a.calibrate[1]} s: control ticks at flap phase '
-                  f"{math.degrees(found['phase']):.2f} deg (the orbit's own section "
-                  f'{math.degrees(flap_phase(z)):.2f} deg), estimate error '
-                  f"{math.degrees(found['err']):.2f} deg")
-            return found['phase']
-    d = design(start_settings(over), r=a.r, discount=a.discount, keep_laws=a.keep_laws,
-               rate_limit_deg=a.rate_limit_deg, phase=phase)
-    if a.calibrate:
-        phase = found['phase']                 # the turn's orbits are solved there too
-        section = phase - found['err']
-        shift = section - d.settings.beat_section_phase
-        d.settings = d.settings.replace(beat_section_phase=section)
+        # The turn's orbits are solved at the same tick phase, their sections shifted alike.
+        d, phase, shift = calibrated_design(start_settings(over), a.calibrate[0],
+                                            float(a.calibrate[1]), **kw)
+    else:
+        d = design(start_settings(over), phase=phase, **kw)
     text = settings_yaml(d)
     if a.turn:
         path = turn_path(d, math.radians(a.turn[0]), math.radians(a.turn[1]), steps=a.steps,
@@ -546,7 +564,8 @@ def main(argv=None) -> int:
             command = 'python -m cpg_bringup.gains.beat_lqr ' + ' '.join(
                 sys.argv[1:] if argv is None else argv)
             pathlib.Path(out).write_text(scenario_with_per_beat_turn(
-                base, name, float(handover), a.t0, d, turn, command), encoding='utf-8')
+                base, name, float(handover), a.t0, d, turn, command, over),
+                encoding='utf-8')
             print(f'scenario written to {out}')
     print(text, end='')
     if a.write:
