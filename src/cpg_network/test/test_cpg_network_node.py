@@ -325,8 +325,13 @@ def test_sigma_switch_and_split_cycle_through_set_parameters(harness_factory):
     tt = t[t > t[0] + 0.5]
     k = np.where((y[:-1] < 0) & (y[1:] >= 0))[0]
     tc = tt[k] - y[k] * (tt[k + 1] - tt[k]) / (y[k + 1] - y[k])
-    period = (tc[-1] - tc[0]) / (len(tc) - 1)
-    assert period == pytest.approx(2 * math.pi / omega, rel=1e-5)
+    # Per beat, and the median: on a loaded machine the clock-paced node can fall behind
+    # and skip steps (its time jumps to the clock, `skipped_steps`), which distorts the
+    # beats around the jump in stamp time; twice in CI the mean over all beats came out
+    # 0.2-0.3 % off (both signs), while this alone passed.
+    periods = np.diff(tc)
+    assert len(periods) >= 10
+    assert np.median(periods) == pytest.approx(2 * math.pi / omega, rel=1e-5)
 
 
 def test_split_cycle_too_fast_for_the_step_is_refused(harness_factory):
