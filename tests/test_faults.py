@@ -189,8 +189,8 @@ def test_lockstep_cpg_restarted_the_flight_resumes(tmp_path):
             launcher.start(fh.cpg_spec('lockstep'))
             # The controller re-sends its last set when the simulator re-publishes the
             # state it waits at, so the new CPG (wait_for_parameters) gets one. The bound
-            # covers the new process's start (rclpy import and discovery: 2-3 s here, and
-            # once over 5 s in CI on a loaded machine).
+            # covers the new process's start (importing rclpy, discovering its peers): 5 s
+            # timed out once in CI on a loaded machine.
             probe.wait(lambda: clock_s(clock) > t_stuck + 0.1, 30,
                        'simulated time moving after the restart', launcher.check)
             print(f'stopped at t = {t_stuck:.3f} s; moving again after the restart')
