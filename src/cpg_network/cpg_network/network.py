@@ -318,7 +318,8 @@ class CpgNetwork:
     def __init__(self, graph: CpgGraph, params: CpgParameters | None = None,
                  patterns: Mapping[str, Pattern] | None = None, state=None,
                  rng: np.random.Generator | None = None, t: float = 0.0,
-                 split_cycle_switching: str = 'common', rest_radius_fraction: float = REST_RADIUS_FRACTION):
+                 split_cycle_switching: str = 'common',
+                 rest_radius_fraction: float = REST_RADIUS_FRACTION):
         if split_cycle_switching not in ('common', 'own'):
             raise ValueError(f'split_cycle_switching = {split_cycle_switching!r}; accepted: '
                              "'common', 'own'")
