@@ -15,10 +15,11 @@ import pathlib
 
 import numpy as np
 import pytest
+import yaml
 
 from cpg_bringup.analysis.metrics import mean_yaw_rate
 from cpg_bringup.main_job import fly_in_process
-from cpg_controller.scenario import load_scenario
+from cpg_controller.scenario import load_scenario, scenario_from_mapping
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'
 BOTH = ('paper_flight', 'paper_flight_eq19')
@@ -109,9 +110,6 @@ def test_a_different_start_flies_the_same_turn(du, dpitch_deg):
     """Not calibrated to its own start: 0.2 m/s slower, or 2 deg more pitched, the flight
     still turns at 30-50 deg and recovers (the controller's phase estimate no longer
     depends on the glide's history, docs/beat_feedback.md)."""
-    import yaml
-
-    from cpg_controller.scenario import scenario_from_mapping
     data = yaml.safe_load((CONFIG / 'scenarios' / 'paper_flight.yaml').read_text())
     ini = data['initial_state']
     v = np.array(ini['velocity_body_m_s'], float)

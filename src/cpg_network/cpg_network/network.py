@@ -506,8 +506,9 @@ class CpgNetwork:
         r = np.hypot(x1, x2)
         on = (r > 0.0) & (r <= self.rest_radius_fraction * self._rho * (1.0 + 1e-9))
         if np.any(on):
-            radial = np.where(on, (x1 * xd[0::2] + x2 * xd[1::2]) / np.where(on, r, 1.0), 0.0)
-            inward = np.minimum(radial, 0.0) / np.where(on, r, 1.0)
+            r_on = np.where(on, r, 1.0)
+            radial = np.where(on, (x1 * xd[0::2] + x2 * xd[1::2]) / r_on, 0.0)
+            inward = np.minimum(radial, 0.0) / r_on      # x . x' / |x|^2 where inward
             xd[0::2] -= inward * x1
             xd[1::2] -= inward * x2
 
@@ -586,13 +587,12 @@ class CpgNetwork:
         xd = self._rhs(self._x, self._matrix(self._upper))
         if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
             self._rest_velocity(xd)
-        pos = self._a + self._b + self._x[0::2]
-        vel = xd[0::2] - self._lam * self._b
+        # The oscillator's part (x1, or its pattern), then the bias and its decaying offset.
+        osc, osc_dot = self._x[0::2].copy(), xd[0::2].copy()
         for k in self._pattern_joints:
-            dp, dv = apply_pattern(self.patterns[k], self._x[2 * k:2 * k + 2], xd[2 * k:2 * k + 2])
-            pos[k] = self._a[k] + self._b[k] + dp
-            vel[k] = dv - self._lam * self._b[k]
-        return pos, vel
+            osc[k], osc_dot[k] = apply_pattern(self.patterns[k], self._x[2 * k:2 * k + 2],
+                                               xd[2 * k:2 * k + 2])
+        return self._a + self._b + osc, osc_dot - self._lam * self._b
 
     def sync_errors(self) -> np.ndarray:
         """Per edge of `graph.edges`: first element of x_i - (rho_i/rho_j) R(Delta_ij) x_j [rad].
