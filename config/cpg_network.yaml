@@ -22,6 +22,7 @@ cpg_network:
     split_cycle_delta_rad_s: 0.0
     coupling_gain: 50.0         # k
     convergence_rate: 10.0      # lambda
+    synchronized_ramp_s: 0.0          # 0: Eq. 2 (offsets in force at once); T > 0: ramped over T, synchronized
     amplitude_deg:              # rho_i
       right_flap: 50.0
       right_pitch: 30.0

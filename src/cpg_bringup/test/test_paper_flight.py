@@ -3,9 +3,11 @@ builds it, in its two versions:
 
 * `paper_flight.yaml`, the main job's: the glide, the switch and the Eq. 19 climb, then
   per-beat state feedback from 6 s, the banked turn and its recovery as paths of
-  constant-offset orbits (docs/beat_feedback.md). Checked against Section III's figures:
-  about 40 deg of bank at 80-110 deg/s in 15-20 s, back within 10 deg and 10 deg/s by
-  30 s, and the CPG synchronized within 0.2 deg while the offsets vary;
+  constant-offset orbits (docs/beat_feedback.md), on a CPG that ramps its pattern with the
+  oscillators along (synchronized_ramp_s). Checked against Section III's figures: about
+  40 deg of bank at 80-110 deg/s in 15-20 s, back within 10 deg and 10 deg/s by 30 s, and
+  the CPG synchronized (within the paper's 0.2 deg; here to round-off) while the offsets
+  vary;
 * `paper_flight_eq19.yaml`, the paper's per-tick laws throughout: the figures the gain
   search reached (docs/gain_search.md), a 40-deg turn at 58 deg/s.
 """
@@ -88,28 +90,27 @@ def test_banked_turn_15_to_20_s():
 
 
 def test_cpg_synchronized_while_the_offsets_vary():
-    """Once the handover (6 - 6.55 s) has settled, the offsets move (the turn, the way
-    back) and the largest synchronization error stays within the paper's 0.2 deg; with
-    them held (8.5 - 10 s) it is far smaller. In the glide the oscillators rest
-    synchronized (bias changes do not touch them, docs/cpg_network.md); between the switch
-    and the handover Eq. 19's within-beat feedback leaves large errors."""
+    """The main flight's CPG ramps every pattern change over a control period with its
+    oscillators turned and scaled along (synchronized_ramp_s, docs/cpg_network.md): the
+    largest synchronization error of the whole flight is at round-off, while Eq. 19 swings
+    Delta_32 by tens of degrees within each beat (3-6 s) and the turn moves the offsets.
+    The same laws through the paper's Eq. (2) (the Eq. 19 flight) lag by degrees."""
     log = flown('paper_flight')
-    late = log.cpg_t >= 7.5
-    assert np.degrees(np.abs(log.sync_errors[late])).max() < 0.2
+    assert log.param_t[-1] > 29.9
+    assert np.degrees(np.abs(log.sync_errors)).max() < 1e-9
+    climb = (log.param_t > 3.0) & (log.param_t < 6.0)
+    assert np.ptp(np.degrees(np.unwrap(log.delta32[climb]))) > 20.0
     assert np.ptp(np.degrees(log.asym_delta[log.param_t >= 10.0])) > 2.0
-    held = (log.cpg_t > 8.5) & (log.cpg_t < 10.0)
-    assert np.degrees(np.abs(log.sync_errors[held])).max() < 0.02
-    glide = log.cpg_t < 1.5
-    assert np.degrees(np.abs(log.sync_errors[glide])).max() < 0.05
-    early = (log.cpg_t > 1.5) & (log.cpg_t < 6.0)
-    assert np.degrees(np.abs(log.sync_errors[early])).max() > 5.0
+    paper = flown('paper_flight_eq19')
+    early = (paper.cpg_t > 1.5) & (paper.cpg_t < 6.0)
+    assert np.degrees(np.abs(paper.sync_errors[early])).max() > 5.0
 
 
 @pytest.mark.parametrize('du, dpitch_deg', [(-0.2, 0.0), (0.0, 2.0)])
 def test_a_different_start_flies_the_same_turn(du, dpitch_deg):
     """Not calibrated to its own start: 0.2 m/s slower, or 2 deg more pitched, the flight
-    still turns at 30-50 deg and recovers (the controller's phase estimate no longer
-    depends on the glide's history, docs/beat_feedback.md)."""
+    still turns at 30-50 deg, recovers, and its CPG stays synchronized (the controller's
+    phase estimate no longer depends on the glide's history, docs/beat_feedback.md)."""
     data = yaml.safe_load((CONFIG / 'scenarios' / 'paper_flight.yaml').read_text())
     ini = data['initial_state']
     v = np.array(ini['velocity_body_m_s'], float)
@@ -121,6 +122,7 @@ def test_a_different_start_flies_the_same_turn(du, dpitch_deg):
     assert 30.0 < roll.mean() < 50.0
     assert 80.0 < heading_rate_deg_s(log, 15.0, 20.0) < 110.0
     assert np.max(np.abs(np.degrees(log.euler[log.window(29.0, 30.0), 0]))) < 10.0
+    assert np.degrees(np.abs(log.sync_errors)).max() < 1e-9
 
 
 # -- the paper's per-tick laws throughout ---------------------------------------------------

@@ -116,6 +116,7 @@ class CpgCommand:
     split_cycle_delta_rad_s: float
     coupling_gain: float
     convergence_rate: float
+    synchronized_ramp_s: float
     amplitudes_rad: Mapping[str, float]
     biases_rad: Mapping[str, float]
     phase_offsets_rad: Mapping[tuple, float]
@@ -151,6 +152,10 @@ class ControllerSettings:
     # CPG network constants (Table 1).
     coupling_gain: float = 50.0        # k
     convergence_rate: float = 10.0     # lambda
+    # Phase offsets: 0, Eq. (2) (a new offset is in force at once, the coupling pulls);
+    # T > 0, the CPG ramps them over T with the oscillators turned along, synchronized
+    # throughout (beyond the paper, docs/cpg_network.md).
+    synchronized_ramp_s: float = 0.0
     split_cycle_delta_rad_s: float = 0.0
     amp_flap: float = _deg(50.0)       # rho_1 = rho_5
     amp_pitch: float = _deg(30.0)      # rho_2 = rho_6
@@ -246,6 +251,8 @@ class ControllerSettings:
                        'beat_state_ref': 'u v w [m/s], roll pitch [rad], p q r [rad/s]',
                        'beat_input_ref': 'the 4 corrections of the orbit [rad]'}[name]
                     + ')')
+        if not 0.0 <= self.synchronized_ramp_s <= 10.0:
+            raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s}: accepted 0 (Eq. 2) to 10 s')
         for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
                      'beat_rate_limit', 'beat_input_limit'):
             if getattr(self, name) < 0.0:
@@ -487,7 +494,7 @@ class FlightController:
             frequency_hz=frequency, sigma=st.sigma,
             split_cycle_delta_rad_s=s.split_cycle_delta_rad_s,
             coupling_gain=s.coupling_gain, convergence_rate=s.convergence_rate,
-            amplitudes_rad=amplitudes, biases_rad=bias_by_joint, phase_offsets_rad=offsets)
+            synchronized_ramp_s=s.synchronized_ramp_s, amplitudes_rad=amplitudes, biases_rad=bias_by_joint, phase_offsets_rad=offsets)
         self.last_command = command
         return command
 

@@ -40,6 +40,7 @@ from .scenario import load_scenario
 RANGES = {
     'transition_s': (0.01, 10.0), 'coupling_gain': (0.0, 1000.0),
     'convergence_rate': (0.1, 1000.0), 'split_cycle_delta_rad_s': (0.0, 100.0),
+    'synchronized_ramp_s': (0.0, 10.0),
     'frequency_hz': (0.1, 50.0), 'frequency_min_hz': (0.1, 50.0),
     'frequency_max_hz': (0.1, 50.0),
     'amp_flap_deg': (0.1, 90.0), 'amp_pitch_deg': (0.1, 90.0), 'amp_lead_lag_deg': (0.1, 90.0),
@@ -233,6 +234,7 @@ def command_to_msg(command, stamp, period_s: float) -> CpgParameters:
     msg.split_cycle_delta_rad_s = float(command.split_cycle_delta_rad_s)
     msg.coupling_gain = float(command.coupling_gain)
     msg.convergence_rate = float(command.convergence_rate)
+    msg.synchronized_ramp_s = float(command.synchronized_ramp_s)
     names = list(command.amplitudes_rad)
     msg.joint_names = names
     msg.amplitudes_rad = [float(command.amplitudes_rad[n]) for n in names]

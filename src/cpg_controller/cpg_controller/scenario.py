@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import pathlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import yaml
@@ -44,6 +44,7 @@ class Scenario:
     initial_state: Mapping
     changes: Mapping          # the scenario's own settings at t = 0 (internal names)
     events: tuple
+    _ramp_starts: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def settings(self) -> ControllerSettings:
@@ -52,16 +53,26 @@ class Scenario:
 
     def settings_at(self, t: float, base: ControllerSettings | None = None
                     ) -> ControllerSettings:
-        """The controller settings in force at time t (ramps interpolated), over `base`."""
-        current = (base or ControllerSettings()).replace(**self.changes)
-        for event in self.events:
+        """The controller settings in force at time t (ramps interpolated), over `base`.
+
+        Events apply in order; an event that starts while an earlier one still ramps applies
+        too (for the settings it names it takes over, from their values at its time).
+        """
+        return self._settings_before(len(self.events), t, base or ControllerSettings())
+
+    def _settings_before(self, upto: int, t: float, base: ControllerSettings
+                         ) -> ControllerSettings:
+        """The settings at t from the scenario's own and its first `upto` events."""
+        current = base.replace(**self.changes)
+        for i, event in enumerate(self.events[:upto]):
             if t < event.t:
                 break
             if event.ramp_s > 0.0 and t < event.t + event.ramp_s:
                 w = (t - event.t) / event.ramp_s
+                start = self._ramp_start(i, base)
                 changes = {}
                 for key, value in event.changes.items():
-                    old = getattr(current, key)
+                    old = getattr(start, key)
                     if isinstance(value, float) and not isinstance(old, bool):
                         changes[key] = old + w * (value - old)
                     elif isinstance(value, tuple) and len(value) == len(old):
@@ -69,9 +80,20 @@ class Scenario:
                         changes[key] = tuple(a + w * (b - a) for a, b in zip(old, value))
                     else:
                         changes[key] = value
-                return current.replace(**changes)
-            current = current.replace(**event.changes)
+                current = current.replace(**changes)
+            else:
+                current = current.replace(**event.changes)
         return current
+
+    def _ramp_start(self, i: int, base: ControllerSettings) -> ControllerSettings:
+        """The settings event i ramps from: those of the events before it, at its time
+        (cached per base: the closed loop asks every tick)."""
+        cached = self._ramp_starts.get(i)
+        if cached is not None and (cached[0] is base or cached[0] == base):
+            return cached[1]
+        start = self._settings_before(i, self.events[i].t, base)
+        self._ramp_starts[i] = (base, start)
+        return start
 
     def label_at(self, t: float) -> str:
         label = ''

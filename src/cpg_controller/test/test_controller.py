@@ -130,6 +130,7 @@ def test_glide_pid_fades_out_after_the_switch_to_flapping():
     ({'amp_lead_lag_deg': 5.0, 'lead_lag_diff_limit_deg': 6.0}, 'lead_lag_diff_limit'),
     ({'k_theta': float('inf')}, 'finite'),
     ({'no_such_gain': 1.0}, 'unknown controller setting'),
+    ({'synchronized_ramp_s': -0.01}, 'synchronized_ramp_s'),
 ])
 def test_invalid_settings_are_refused_with_a_reason(change, match):
     with pytest.raises(ValueError, match=match):
@@ -154,6 +155,28 @@ def test_scenario_timeline_steps_and_ramps():
     assert sc.settings_at(6.0).asym_delta == pytest.approx(D(3.0))
     assert sc.settings_at(6.0).yaw_damping is False
     assert sc.label_at(6.0) == 'turn'
+
+
+def test_an_event_during_another_events_ramp_applies_at_its_time():
+    """A later event is not held back by a ramp still running; where it names a setting
+    the ramp moves, it takes over from that setting's value at its time."""
+    sc = scenario_from_mapping({
+        'name': 't', 'duration_s': 10.0, 'settings': {'frequency_hz': 8.0},
+        'timeline': [{'t': 1.0, 'set': {'frequency_hz': 12.0}, 'ramp_s': 4.0},
+                     {'t': 2.0, 'set': {'k_theta': -2.0}},
+                     {'t': 3.0, 'set': {'frequency_hz': 9.0}, 'ramp_s': 2.0}]})
+    assert sc.settings_at(2.5).k_theta == -2.0          # during the first ramp
+    assert sc.settings_at(2.5).frequency_hz == pytest.approx(9.5)
+    assert sc.settings_at(3.0).frequency_hz == pytest.approx(10.0)   # taken over from 10
+    assert sc.settings_at(4.0).frequency_hz == pytest.approx(9.5)
+    assert sc.settings_at(6.0).frequency_hz == 9.0
+    assert sc.settings_at(6.0).k_theta == -2.0
+
+
+def test_the_command_carries_the_synchronized_ramp():
+    for ramp in (0.0, 0.01):
+        c = FlightController(ControllerSettings(synchronized_ramp_s=ramp))
+        assert c.update(state()).synchronized_ramp_s == ramp
 
 
 @pytest.mark.parametrize('bad, match', [

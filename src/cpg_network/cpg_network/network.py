@@ -26,6 +26,23 @@ would come back at an unpredictable phase (docs/cpg_network.md). Changes of rho,
 omega, sigma, k, lambda, delta and the offsets leave x (so the commands) continuous;
 they change only the right-hand side.
 
+Phase offsets, two ways (`CpgParameters.synchronized_ramp_s`, docs/cpg_network.md):
+
+* synchronized_ramp_s = 0, the paper's Eq. (2): a new Delta_ij takes effect at once in the
+  coupling and the coupling pulls the oscillators to it. While the offsets move, the
+  network lags them: the synchronization residual the paper reports (<= 0.2 deg), and
+  tens of degrees when a law such as Eq. (19) moves Delta_32 within each wingbeat.
+* synchronized_ramp_s = T > 0 (beyond the paper): the offsets in force move linearly from
+  where they are to the commanded ones over T, and each oscillator turns along with its
+  own phase potential, x_i' = (Eq. 2 at the offsets in force) + phi_i' J x_i. The
+  synchronized cycle of the moving offsets is then an exact solution: the oscillators
+  stay synchronized to the offsets in force however fast these move, and the coupling
+  only has to reject disturbances. The potentials are taken with zero mean, which is
+  where the coupled network of a balanced, bidirectional graph settles (its mean phase
+  does not feel the offsets), so the joints end where Eq. (2) would take them, without
+  the transient. `sync_errors` are those to the offsets in force; the commanded ones are
+  reached T after each command (a first-order hold when T is the command period).
+
 Numpy only (no rclpy).
 """
 from __future__ import annotations
@@ -39,7 +56,7 @@ from typing import Mapping
 import numpy as np
 
 from .graph import CpgGraph, check_offsets, configuration_a, graph_from_mapping, \
-    graph_to_mapping
+    graph_to_mapping, wrap_angle
 from .hopf import split_cycle_sigma, validate_split_cycle
 from .pattern import IdentityPattern, Pattern, apply_pattern, pattern_from_mapping
 
@@ -51,6 +68,10 @@ TABLE1_COUPLING_GAIN = 50.0
 TABLE1_CONVERGENCE_RATE = 10.0
 # While gliding each |x_i| is kept >= this * rho_i (CpgNetwork, docs/cpg_network.md).
 REST_RADIUS_FRACTION = 1e-3
+MAX_SYNCHRONIZED_RAMP_S = 10.0
+# The scalar CPG parameters (CpgParameters fields, flat names, message fields).
+SCALAR_NAMES = ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
+                'convergence_rate', 'synchronized_ramp_s')
 
 
 def joint_kind(joint: str) -> str:
@@ -78,9 +99,12 @@ class CpgParameters:
 
     frequency_hz: omega / (2 pi) > 0. sigma: bifurcation parameter (+1 flapping, -1
     gliding). split_cycle_delta_rad_s: delta of Eq. (3), 0 <= delta < omega / 2.
-    coupling_gain: k >= 0. convergence_rate: lambda > 0. amplitudes_rad: rho_i > 0 by
-    joint. biases_rad: a_i by joint. phase_offsets_rad: Delta_ij keyed by (i, j), i
-    leads j; a key may name either orientation of a bidirectional pair.
+    coupling_gain: k >= 0. convergence_rate: lambda > 0. synchronized_ramp_s: 0 (Eq. 2: new
+    offsets take effect at once and the coupling pulls) or the time over which the
+    offsets in force ramp to new ones with the oscillators turned along (module doc),
+    0 <= T <= 10 s. amplitudes_rad: rho_i > 0 by joint. biases_rad: a_i by joint.
+    phase_offsets_rad: Delta_ij keyed by (i, j), i leads j; a key may name either
+    orientation of a bidirectional pair.
 
     Validated when built (ValueError says which value, why, what is accepted); the match
     with a graph (every joint given, every offset an edge, cycles consistent) is checked
@@ -92,6 +116,7 @@ class CpgParameters:
     split_cycle_delta_rad_s: float = 0.0
     coupling_gain: float = TABLE1_COUPLING_GAIN
     convergence_rate: float = TABLE1_CONVERGENCE_RATE
+    synchronized_ramp_s: float = 0.0
     amplitudes_rad: Mapping[str, float] = field(default_factory=dict)
     biases_rad: Mapping[str, float] = field(default_factory=dict)
     phase_offsets_rad: Mapping[tuple, float] = field(default_factory=dict)
@@ -111,6 +136,11 @@ class CpgParameters:
         if self.convergence_rate <= 0.0:
             raise ValueError(f'convergence_rate lambda = {self.convergence_rate!r}: must be > 0 '
                              '(Eq. 1 needs lambda > 0)')
+        s(self, 'synchronized_ramp_s', _finite('synchronized_ramp_s', self.synchronized_ramp_s,
+                                         '0 (Eq. 2) to 10 s'))
+        if not 0.0 <= self.synchronized_ramp_s <= MAX_SYNCHRONIZED_RAMP_S:
+            raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s!r} s: accepted 0 (the '
+                             f"paper's Eq. 2) to {MAX_SYNCHRONIZED_RAMP_S:g} s")
         s(self, 'split_cycle_delta_rad_s',
           _finite('split_cycle_delta_rad_s', self.split_cycle_delta_rad_s,
                   '0 <= delta < omega / 2'))
@@ -151,8 +181,7 @@ class CpgParameters:
 
     def updated(self, **changes) -> 'CpgParameters':
         """A copy with `changes`; the mappings are merged key by key (partial updates)."""
-        kw = {f: getattr(self, f) for f in ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s',
-                                            'coupling_gain', 'convergence_rate')}
+        kw = {f: getattr(self, f) for f in SCALAR_NAMES}
         maps = {'amplitudes_rad': dict(self.amplitudes_rad),
                 'biases_rad': dict(self.biases_rad),
                 'phase_offsets_rad': dict(self.phase_offsets_rad)}
@@ -190,8 +219,6 @@ class CpgParameters:
 
 
 # -- flat (ROS-style) parameter names -------------------------------------------------
-SCALAR_NAMES = ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
-                'convergence_rate')
 
 
 def flat_names(graph: CpgGraph) -> list[str]:
@@ -359,6 +386,12 @@ class CpgNetwork:
             x = self._synchronized_cycle()
         # The default start follows the parameters the network first runs with (class doc).
         self._on_first_parameters = state is None and rng is None
+        # Synchronized ramp (synchronized_ramp_s > 0): the zero-mean phase potentials and the
+        # amplitudes in force (self._rho), their targets and rates, the time left (module doc).
+        self._phi = self._phi_target = self._gauged_potentials(offs)
+        self._rho_target = self._rho
+        self._phi_rate, self._rho_rate = np.zeros(n), np.zeros(n)
+        self._ramp_left = 0.0
         self._x = x.reshape(-1).copy()
         self._upper = self._switch @ self._x >= 0.0
         self._b = np.zeros(n)
@@ -375,7 +408,45 @@ class CpgNetwork:
     # -- parameters --------------------------------------------------------------------
     @property
     def parameters(self) -> CpgParameters:
+        """The parameters last set (the commanded offsets; see `offsets_in_force`)."""
         return self._params
+
+    @property
+    def offsets_in_force(self) -> np.ndarray:
+        """Per edge of `graph.edges`: the Delta_ij the coupling uses now [rad], wrapped to
+        (-pi, pi]. The commanded ones, except while a synchronized ramp runs (module doc)."""
+        return np.asarray(wrap_angle(self._offsets), dtype=float)
+
+    @property
+    def amplitudes_in_force(self) -> np.ndarray:
+        """Per joint (`joint_names` order): the rho_i Eq. (1) and the coupling use now [rad]."""
+        return self._rho.copy()
+
+    def _gauged_potentials(self, offs: np.ndarray) -> np.ndarray:
+        """Phase potentials of edge offsets `offs`, shifted to zero mean (module doc)."""
+        phi = self.graph.potentials(offs)
+        return phi - phi.mean()
+
+    def _apply_in_force(self) -> None:
+        """Set the right-hand side to the potentials and amplitudes in force: what derives
+        from them changes, the rest is `_load`'s."""
+        phi, rho = self._phi, self._rho
+        self._lam_inv_rho2 = self._lam / (rho * rho)
+        offs = phi[self._hear] - phi[self._heard]
+        self._offsets = offs
+        c, s = np.cos(offs), np.sin(offs)
+        self._cos, self._sin = c, s
+        self._ratio = rho[self._hear] / rho[self._heard]
+        kr = self._kr = self._k * self._ratio
+        # Each edge has its own block (i != j, no edge twice): assignment = _load's add.at.
+        self._a0[self._blk_rows, self._blk_cols] = np.stack(
+            [kr * c, -kr * s, kr * s, kr * c], axis=1).ravel()
+        self._a_matrix = None
+        self._mode_matrices = {}
+        if self.split_cycle_switching == 'common':
+            ref = phi - phi[0]                      # the switching frame: phi = 0 at joints[0]
+            self._switch[0, 0::2] = -np.sin(ref) / rho
+            self._switch[0, 1::2] = np.cos(ref) / rho
 
     def _load(self, p: CpgParameters, offs: np.ndarray):
         g = self.graph
@@ -399,7 +470,8 @@ class CpgNetwork:
         c, s = np.cos(offs), np.sin(offs)
         self._ratio, self._cos, self._sin = ratio, c, s
         # Blocks k ratio_e R(Delta_e) at (i, j) for every edge e, in one scatter-add.
-        kr = k * ratio
+        self._k = k
+        kr = self._kr = k * ratio
         np.add.at(a0, (self._blk_rows, self._blk_cols),
                   np.stack([kr * c, -kr * s, kr * s, kr * c], axis=1).ravel())
         self._a0 = a0
@@ -425,18 +497,67 @@ class CpgNetwork:
         Keeps the commands continuous (module docstring).
         """
         offs = p.validate_for(self.graph)
-        a_old = self._a
+        a_old, rho_old = self._a, self._rho
         delta_old, switch_old = self._delta, self._switch
         self._params = p
         self._load(p, offs)
         if self._delta and (delta_old == 0.0 or not np.array_equal(switch_old, self._switch)):
             self._upper = self._switch @ self._x >= 0.0
+        target = self._gauged_potentials(offs)
         if self._on_first_parameters:
             # Not yet stepped from the default start: start on these parameters' cycle.
             self._x = self._synchronized_cycle().reshape(-1)
             self._upper = self._switch @ self._x >= 0.0
+            self._stop_ramp(target)
             return
         self._b += a_old - self._a         # the oscillators are not touched (module doc)
+        if p.synchronized_ramp_s <= 0.0:
+            self._stop_ramp(target)        # Eq. (2): in force at once, the coupling pulls
+            return
+        # From the values in force to the commanded ones; each phase the short way round.
+        turn = np.asarray(wrap_angle(target - self._phi), dtype=float)
+        grow = self._rho - rho_old
+        self._rho = rho_old
+        if np.any(turn != 0.0) or np.any(grow != 0.0):
+            T = p.synchronized_ramp_s
+            self._phi_target, self._rho_target = self._phi + turn, rho_old + grow
+            self._phi_rate, self._rho_rate = turn / T, grow / T
+            self._ramp_left = T
+        elif self._ramp_left > 0.0:
+            self._stop_ramp(self._phi)
+        self._apply_in_force()
+
+    def _stop_ramp(self, phi: np.ndarray) -> None:
+        """No ramp: `phi` and the current rho in force."""
+        self._phi = self._phi_target = phi
+        self._rho_target = self._rho
+        self._phi_rate, self._rho_rate = np.zeros(self._n), np.zeros(self._n)
+        self._ramp_left = 0.0
+
+    def _advance_ramp(self, h: float) -> None:
+        """Move the potentials and amplitudes in force along their ramp by h, and turn and
+        scale each oscillator with them. Over a step they are held, and Eq. (2) with them
+        held is x = rho_i R(phi_i) y_i of the network with unit amplitudes and no offsets,
+        so the state at the step's end is the ramp's exact solution there (module doc)."""
+        rho = self._rho
+        if h >= self._ramp_left * (1.0 - 1e-9):
+            turn, rho_new = self._phi_target - self._phi, self._rho_target
+            self._phi = self._phi_target
+            self._phi_rate, self._rho_rate = np.zeros(self._n), np.zeros(self._n)
+            self._ramp_left = 0.0
+        else:
+            turn, rho_new = self._phi_rate * h, rho + self._rho_rate * h
+            self._phi = self._phi + turn
+            self._ramp_left -= h
+        self._rho = rho_new
+        scale = rho_new / rho
+        c, s = scale * np.cos(turn), scale * np.sin(turn)
+        x1, x2 = self._x[0::2].copy(), self._x[1::2].copy()
+        self._x[0::2] = c * x1 - s * x2
+        self._x[1::2] = s * x1 + c * x2
+        self._apply_in_force()
+        if self._delta and self.split_cycle_switching == 'own':
+            self._upper = self._switch @ self._x >= 0.0   # v_i turned with x_i
 
     def _matrix(self, upper: np.ndarray) -> np.ndarray:
         """The linear part of the right-hand side for the half-cycles `upper`."""
@@ -496,6 +617,8 @@ class CpgNetwork:
         if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
             self._floor_radius()
         self._b *= math.exp(-self._lam * h)
+        if self._ramp_left > 0.0:
+            self._advance_ramp(h)
         self.t += h
 
     def _rest_velocity(self, xd: np.ndarray) -> None:
@@ -587,6 +710,12 @@ class CpgNetwork:
         xd = self._rhs(self._x, self._matrix(self._upper))
         if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
             self._rest_velocity(xd)
+        if self._ramp_left > 0.0:
+            # The oscillators turn and scale with the ramp: + phi_i' J x_i + rho_i'/rho_i x_i.
+            grow = self._rho_rate / self._rho
+            x1, x2 = self._x[0::2], self._x[1::2]
+            xd[0::2] += grow * x1 - self._phi_rate * x2
+            xd[1::2] += grow * x2 + self._phi_rate * x1
         # The oscillator's part (x1, or its pattern), then the bias and its decaying offset.
         osc, osc_dot = self._x[0::2].copy(), xd[0::2].copy()
         for k in self._pattern_joints:
@@ -597,7 +726,8 @@ class CpgNetwork:
     def sync_errors(self) -> np.ndarray:
         """Per edge of `graph.edges`: first element of x_i - (rho_i/rho_j) R(Delta_ij) x_j [rad].
 
-        The unit is that of x_i, i.e. an angle of joint i (Section III, Fig. 6b).
+        The unit is that of x_i, i.e. an angle of joint i (Section III, Fig. 6b); Delta_ij
+        are the offsets in force (`offsets_in_force`).
         """
         x1, x2 = self._x[0::2], self._x[1::2]
         i, j = self._hear, self._heard
@@ -618,6 +748,8 @@ class CpgNetwork:
         other._x = self._x.copy()
         other._upper = self._upper.copy()
         other._b = self._b.copy()
+        for name in ('_phi', '_phi_target', '_phi_rate', '_rho', '_rho_target', '_rho_rate'):
+            setattr(other, name, getattr(self, name).copy())
         return other
 
 

@@ -96,6 +96,10 @@ SCALAR_DESCRIPTORS = {
                                 '0 = symmetric stroke', 0.0, 150.0),
     'coupling_gain': ('coupling gain k of Eq. (2), >= 0 (Table 1: 50)', 0.0, 1000.0),
     'convergence_rate': ('convergence rate lambda of Eq. (1), > 0 (Table 1: 10)', 1e-3, 1000.0),
+    'synchronized_ramp_s': ('phase-offset changes: 0 = Eq. (2), in force at once, the coupling pulls; '
+                      'T > 0 = the offsets in force ramp to new ones over T [s] with the '
+                      'oscillators turned along, synchronized throughout (docs/cpg_network.md)',
+                      0.0, 10.0),
 }
 
 
@@ -403,6 +407,7 @@ class CpgNetworkNode(Node):
         msg.edge_leaders = self._edge_leaders
         msg.edge_followers = self._edge_followers
         msg.sync_errors_rad = self.network.sync_errors().tolist()
+        msg.edge_offsets_rad = self.network.offsets_in_force.tolist()
         self._pub_state.publish(msg)
 
     def _apply_queued(self) -> None:

@@ -244,6 +244,8 @@ def test_velocity_is_the_exact_time_derivative():
     (dict(phase_offsets_rad={('right_pitch', 'left_pitch'): 0.1}), 'not an edge'),
     (dict(phase_offsets_rad={('right_pitch', 'right_flap'): float('nan')}), 'finite'),
     (dict(split_cycle_delta_rad_s=40.0), 'omega / 2'),
+    (dict(synchronized_ramp_s=-0.01), 'synchronized_ramp_s'),
+    (dict(synchronized_ramp_s=11.0), 'synchronized_ramp_s'),
 ])
 def test_invalid_parameters_are_refused_and_change_nothing(change, message):
     net = CpgNetwork(G, rng=np.random.default_rng(1))
@@ -349,3 +351,93 @@ def test_default_start_follows_the_first_parameters():
     before = net.outputs()[0]
     net.set_parameters(glide)
     assert np.allclose(net.outputs()[0], before, atol=1e-15, rtol=0)
+
+
+# -- the synchronized ramp (synchronized_ramp_s > 0, beyond the paper) ------------------
+LL = ('right_lead_lag', 'right_flap')
+
+
+def _wingbeat_law(net, ramp_s, ticks=200, delta=0.0):
+    """Eq. 19 as the flight moves it: Delta_32 swinging +-25 deg within each beat and the
+    lead-lag amplitude +-5 deg, a new command every 10 ms; the largest |sync error| [rad]."""
+    p = net.parameters.updated(synchronized_ramp_s=ramp_s, split_cycle_delta_rad_s=delta)
+    net.set_parameters(p)
+    run(net, 0.2)
+    offs, amps = dict(p.phase_offsets_rad), dict(p.amplitudes_rad)
+    worst = 0.0
+    for tick in range(ticks):
+        phase = 2 * math.pi * 9.0 * tick * 0.01
+        net.set_parameters(p.updated(
+            phase_offsets_rad={LL: offs[LL] + D(25) * math.sin(phase)},
+            amplitudes_rad={'right_lead_lag': amps['right_lead_lag'] + D(5) * math.sin(phase / 3)}))
+        for _ in range(10):
+            net.step(1e-3)
+            worst = max(worst, np.abs(net.sync_errors()).max())
+    return worst
+
+
+@pytest.mark.parametrize('delta', [0.0, 8.0])
+def test_synchronized_ramp_keeps_the_network_synchronized_however_fast_the_pattern_moves(delta):
+    """The synchronized cycle of the moving offsets and amplitudes is an exact solution
+    with the ramp (module doc), with or without the split cycle; Eq. (2) lags degrees."""
+    assert _wingbeat_law(CpgNetwork(G), 0.01, delta=delta) < 1e-12
+    assert math.degrees(_wingbeat_law(CpgNetwork(G), 0.0, delta=delta)) > 2.0
+
+
+def test_synchronized_ramp_reaches_the_command_linearly_over_its_time():
+    net = CpgNetwork(G)
+    p = net.parameters.updated(synchronized_ramp_s=0.02)
+    net.set_parameters(p)
+    run(net, 0.1)
+    before = net.offsets_in_force[G.edge_index(*LL)]
+    rho0 = net.amplitudes_in_force[G.index('right_lead_lag')]
+    net.set_parameters(p.updated(phase_offsets_rad={LL: before + 0.4},
+                                 amplitudes_rad={'right_lead_lag': rho0 + 0.1}))
+    assert net.parameters.phase_offsets_rad[LL] == pytest.approx(before + 0.4)
+    run(net, 0.01)                                   # half way
+    edge, k = G.edge_index(*LL), G.index('right_lead_lag')
+    assert wrap(net.offsets_in_force[edge] - before) == pytest.approx(0.2, abs=1e-12)
+    assert net.amplitudes_in_force[k] == pytest.approx(rho0 + 0.05, abs=1e-12)
+    run(net, 0.01)                                   # there, and the oscillator with it
+    assert wrap(net.offsets_in_force[edge] - before) == pytest.approx(0.4, abs=1e-12)
+    assert net.amplitudes_in_force[k] == pytest.approx(rho0 + 0.1, abs=1e-12)
+    assert np.hypot(*net.state[k]) == pytest.approx(rho0 + 0.1, rel=1e-6)
+    assert np.abs(net.sync_errors()).max() < 1e-12
+
+
+def test_synchronized_ramp_ends_where_eq2_settles():
+    """Two paths to a new pattern: Eq. (2) pulled by the coupling for 2 s, and the ramp.
+    The zero-mean gauge of the ramp's potentials puts the joints where the coupled
+    network settles (its mean phase does not feel the offsets): 0.55 deg apart, where
+    keeping the right flap fixed would be the whole mean shift, 1.9 deg, off."""
+    change = {('right_lead_lag', 'right_flap'): -math.pi / 2 + 0.5,
+              ('left_pitch', 'left_flap'): math.pi / 2 - 0.3}
+    states = []
+    for ramp in (0.0, 0.01):
+        net = CpgNetwork(G)
+        p = net.parameters.updated(synchronized_ramp_s=ramp)
+        net.set_parameters(p)
+        run(net, 0.2)
+        net.set_parameters(p.updated(phase_offsets_rad=change,
+                                     amplitudes_rad={'right_lead_lag': 0.3}))
+        run(net, 2.0)
+        states.append(net.state)
+    phases = [np.arctan2(x[:, 1], x[:, 0]) for x in states]
+    gap = np.degrees(wrap(phases[0] - phases[1]))
+    assert np.ptp(gap) < 1e-6                        # the same pattern, ...
+    mean_shift = math.degrees((0.5 - 0.3) / len(G.joints))
+    assert abs(gap[0]) < 0.4 * mean_shift              # ... nearly the same common phase
+    assert np.allclose(np.hypot(*states[0].T), np.hypot(*states[1].T), rtol=1e-6)
+
+
+def test_velocity_is_the_derivative_during_a_synchronized_ramp():
+    net = CpgNetwork(G)
+    p = net.parameters.updated(synchronized_ramp_s=0.02)
+    net.set_parameters(p)
+    run(net, 0.1)
+    net.set_parameters(p.updated(phase_offsets_rad={LL: -math.pi / 2 + 0.6},
+                                 amplitudes_rad={'right_lead_lag': D(20)}))
+    h = 1e-4
+    ts, pos, vel = run(net, 0.015, h=h)
+    central = (pos[2:] - pos[:-2]) / (2 * h)
+    assert np.abs(central - vel[1:-1]).max() < 1e-4 * np.abs(vel).max()

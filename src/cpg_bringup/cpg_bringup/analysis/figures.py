@@ -189,13 +189,17 @@ def cpg_outputs(log: FlightLog, path, title: str = 'CPG outputs', zoom=None) -> 
         _events(ax_full, log.events, label=(row == 0))
     ax = fig.add_subplot(gs[2, :])
     if len(log.cpg_t) and log.sync_errors.size:
+        # Log scale: the paper's 0.2 deg and round-off (1e-13 deg) must both be readable.
         for i, edge in enumerate(log.sync_edges):
-            ax.plot(log.cpg_t, log.sync_errors[:, i] * _DEG, lw=0.8, label=edge)
-        ax.legend(fontsize=7, loc='upper right', ncol=3)
+            ax.semilogy(log.cpg_t, np.maximum(np.abs(log.sync_errors[:, i]) * _DEG, 1e-16),
+                        lw=0.8, label=edge)
+        ax.axhline(0.2, color='k', ls='--', lw=0.8, label='0.2 deg (the paper)')
+        ax.legend(fontsize=7, loc='upper right', ncol=4)
     else:
         _no_data(ax, 'CPG synchronization errors')
-    ax.set_ylabel('sync error [deg]')
-    ax.set_title('synchronization errors (phase difference minus commanded offset)')
+    ax.set_ylabel('|sync error| [deg]')
+    ax.set_title('synchronization errors (Section III: first element of '
+                 'x_i - rho_i/rho_j R(Delta_ij) x_j, to the offsets in force)')
     ax.grid(alpha=0.3)
     _events(ax, log.events)
     ax = fig.add_subplot(gs[3, :])

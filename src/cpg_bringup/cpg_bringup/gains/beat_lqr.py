@@ -87,13 +87,16 @@ class BeatMap:
 
     def __call__(self, z, c_prev, c) -> np.ndarray:
         P = self.map
-        P._load(z)
         loop = P.loop
-        ctl = _Injected(P.settings, loop.options.control_period_s, c)
-        ctl.state.beat_target = np.asarray(c_prev, float)
-        # The phase estimate on the section at the first tick.
-        ctl.state.cpg_phase = P.settings.beat_section_phase
-        loop.controller = ctl
+
+        def controller(target):
+            ctl = _Injected(P.settings, loop.options.control_period_s, target)
+            ctl.state.beat_target = np.asarray(c_prev, float)
+            # The phase estimate on the section at the first tick.
+            ctl.state.cpg_phase = P.settings.beat_section_phase
+            return ctl
+        # Offsets in force at the section: those of the last beat's corrections, c_prev.
+        P._load(z, controller=controller(c), primer=controller(c_prev))
         for _ in range(P.ticks):
             loop.step_tick()
             if loop.event is not None:
@@ -173,10 +176,13 @@ def section_phase(F: BeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
 def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, .1, .1, .1),
            q_cpg: float = 1e-3, q_input: float = 1.0, discount: float = 1.02,
            keep_laws: bool = False, rate_limit_deg: float = 0.0, log=print,
-           phase=None) -> Design:
+           phase=None, delta0: float | None = None) -> Design:
     """The straight design (module doc). phase: the section's flap phase [rad], or a
     function of the constant-offset orbit's own section state that returns it (what
-    --calibrate uses: the flight's tick nearest to it), or None (the orbit's own)."""
+    --calibrate uses: the flight's tick nearest to it), or None (the orbit's own).
+    delta0: the constant-offset orbit's Delta_0 [rad] (default: the mean Delta_32 of the
+    start orbit's beat; where that orbit is far from the start orbit, Newton can wander
+    off to a banked one)."""
     t0 = time.time()
     P = LoopMap(start)
     z = P.settle(beats=60)
@@ -192,7 +198,8 @@ def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, 
     d32 = np.unwrap(d32)
     log(f'start orbit: {describe(z)}; Delta_32 {math.degrees(d32.mean()):.2f} deg '
         f'(within the beat {math.degrees(d32.min()):.1f} .. {math.degrees(d32.max()):.1f})')
-    settings = start.replace(delta0=float(d32.mean()), beat_feedback=True,
+    settings = start.replace(delta0=float(d32.mean()) if delta0 is None else float(delta0),
+                             beat_feedback=True,
                              beat_gain=(0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS)),
                              beat_rate_limit=math.radians(rate_limit_deg))
     if not keep_laws:
@@ -307,38 +314,43 @@ def turn_path(d: Design, roll: float, rate: float, steps: int = 10, r: float = 1
     return out
 
 
-def flight_phases(scenario_file, until_s: float) -> tuple[np.ndarray, float]:
-    """Fly a scenario in one process to `until_s`: the right flap's phase at the control
-    ticks of its last beat [rad] (the flight's tick grid) and the mean error of the
-    controller's phase estimate over it (actual - estimate) [rad]."""
+def flight_phases(scenario_file, until_s: float, settings: dict | None = None
+                  ) -> tuple[np.ndarray, float]:
+    """Fly a scenario in one process to `until_s` (its settings updated by `settings`): the
+    right flap's phase at the control ticks of its last beat [rad] (the flight's tick grid)
+    and the mean error of the controller's phase estimate over it (actual - estimate)
+    [rad]."""
     from .flight_metrics import fly_ticks
-    actual, estimate = fly_ticks(scenario_file, until_s)
+    actual, estimate = fly_ticks(scenario_file, until_s, settings=settings)
     k = int(round(1.0 / (start_settings().frequency_hz * 0.01)))
     a, e = np.asarray(actual[-k:]), np.asarray(estimate[-k:])
     err = (a - e + math.pi) % (2 * math.pi) - math.pi
     return a, float(np.mean(err))
 
 
-def calibrate(scenario_file, until_s: float, natural: float) -> tuple[float, float]:
+def calibrate(scenario_file, until_s: float, natural: float,
+              settings: dict | None = None) -> tuple[float, float]:
     """The tick phase of that flight nearest to `natural` (an orbit's own section phase)
     and the estimate's error there: the phase to solve the orbits at, and what to add to
     the controller's section settings (docs/beat_feedback.md)."""
-    ticks, err = flight_phases(scenario_file, until_s)
+    ticks, err = flight_phases(scenario_file, until_s, settings)
     d = (ticks - natural + math.pi) % (2 * math.pi) - math.pi
     return float(natural + d[np.argmin(np.abs(d))]), err
 
 
 def calibrated_design(start: ControllerSettings, scenario_file, until_s: float, log=print,
-                      **kw):
+                      scenario_settings: dict | None = None, **kw):
     """`design` with its orbit's section slid to the control-tick phase of a flight (that
-    scenario flown to until_s) and the section setting corrected by the estimate's error
-    there. Returns (design, tick phase, shift) [rad]; shift: how far the section setting
-    moved from the design's own (the same is to be added to each turn waypoint's)."""
+    scenario, its settings updated by `scenario_settings`, flown to until_s) and the
+    section setting corrected by the estimate's error there. Returns (design, tick phase,
+    shift) [rad]; shift: how far the section setting moved from the design's own (the
+    same is to be added to each turn waypoint's)."""
     found = {}
 
     def phase(z):
         """The calibrating flight's tick phase nearest this orbit's own section."""
-        found['phase'], found['err'] = calibrate(scenario_file, until_s, flap_phase(z))
+        found['phase'], found['err'] = calibrate(scenario_file, until_s, flap_phase(z),
+                                                 scenario_settings)
         log(f'# {scenario_file} at {until_s:g} s: control ticks at flap phase '
             f"{math.degrees(found['phase']):.2f} deg (the orbit's own section "
             f'{math.degrees(flap_phase(z)):.2f} deg), estimate error '
@@ -413,10 +425,11 @@ def handover_events(t: float, delta0: float, also: dict | None = None) -> str:
 
 def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: float,
                                 d: Design, turn_events: str, command: str,
-                                handover_set: dict | None = None) -> str:
-    """A scenario file's text: `base_file`'s initial state, settings and events before
-    cut_s, the per-beat settings of `d`, the handover at handover_s (with the settings
-    `handover_set`) and `turn_events`."""
+                                handover_set: dict | None = None,
+                                base_set: dict | None = None) -> str:
+    """A scenario file's text: `base_file`'s initial state, settings (updated by
+    `base_set`) and events before cut_s, the per-beat settings of `d`, the handover at
+    handover_s (with the settings `handover_set`) and `turn_events`."""
     import yaml
     base = yaml.safe_load(pathlib.Path(base_file).read_text())
     s = d.settings
@@ -429,7 +442,8 @@ def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: 
     if base.get('initial_state'):
         lines.append(yaml.safe_dump({'initial_state': base['initial_state']},
                                     default_flow_style=None, sort_keys=False).rstrip())
-    lines.append(yaml.safe_dump({'settings': base.get('settings') or {}},
+    lines.append(yaml.safe_dump({'settings': dict(base.get('settings') or {},
+                                                  **(base_set or {}))},
                                 default_flow_style=False, sort_keys=False).rstrip())
     lines += ['  # Per-beat feedback (on from the handover).',
               '  beat_section_phase_deg: %.6f' % math.degrees(s.beat_section_phase),
@@ -475,6 +489,16 @@ def flight_figure(log, path, handover_s: float = 4.0) -> float:
     return worst
 
 
+def _assignments(items) -> dict:
+    """NAME=VALUE strings as settings (true/false as booleans, else numbers)."""
+    out = {}
+    for item in items:
+        name, _, value = item.partition('=')
+        out[name] = value.lower() == 'true' if value.lower() in ('true', 'false') \
+            else float(value)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='python -m cpg_bringup.gains.beat_lqr',
                                  description=__doc__.splitlines()[0])
@@ -482,11 +506,18 @@ def main(argv=None) -> int:
     ap.add_argument('--discount', type=float, default=1.02)
     ap.add_argument('--keep-laws', action='store_true',
                     help="keep the start settings' per-tick laws (Eq. 19 etc.) in the loop")
+    ap.add_argument('--delta0-deg', type=float, default=None,
+                    help="the constant-offset orbit's Delta_0 [deg] (default: the mean "
+                         "Delta_32 over the start orbit's beat)")
     ap.add_argument('--rate-limit-deg', type=float, default=0.0,
                     help='beat_rate_limit of the designed settings [deg per beat]; 0: none')
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                     help='override a start setting (people units), e.g. coupling_gain=150; '
                          'with --scenario-out also set in the flight at the handover')
+    ap.add_argument('--base-set', action='append', default=[], metavar='NAME=VALUE',
+                    help='with --scenario-out: a setting (people units) of the written '
+                         "scenario from t = 0, over BASE's; also set in the --calibrate "
+                         'flights, e.g. synchronized_ramp_s=0.01')
     ap.add_argument('--write', default=None, help='write the settings block to this file')
     ap.add_argument('--scenario-out', nargs=4, default=None,
                     metavar=('BASE', 'NAME', 'HANDOVER_S', 'FILE'),
@@ -526,18 +557,16 @@ def main(argv=None) -> int:
         print(f'flown {log.t[-1]:.1f} s in {wall:.1f} s wall; largest sync error after the '
               f'handover {worst:.3f} deg; figure {a.figure}')
         return 0
-    over = {}
-    for item in a.set:
-        name, _, value = item.partition('=')
-        over[name] = value.lower() == 'true' if value.lower() in ('true', 'false') \
-            else float(value)
+    over, base_set = _assignments(a.set), _assignments(a.base_set)
     phase = None if a.section_flap_phase_deg is None else math.radians(a.section_flap_phase_deg)
     shift = 0.0
-    kw = dict(r=a.r, discount=a.discount, keep_laws=a.keep_laws, rate_limit_deg=a.rate_limit_deg)
+    kw = dict(r=a.r, discount=a.discount, keep_laws=a.keep_laws, rate_limit_deg=a.rate_limit_deg,
+              delta0=None if a.delta0_deg is None else math.radians(a.delta0_deg))
     if a.calibrate:
         # The turn's orbits are solved at the same tick phase, their sections shifted alike.
         d, phase, shift = calibrated_design(start_settings(over), a.calibrate[0],
-                                            float(a.calibrate[1]), **kw)
+                                            float(a.calibrate[1]),
+                                            scenario_settings=base_set, **kw)
     else:
         d = design(start_settings(over), phase=phase, **kw)
     text = settings_yaml(d)
@@ -564,7 +593,7 @@ def main(argv=None) -> int:
             command = 'python -m cpg_bringup.gains.beat_lqr ' + ' '.join(
                 sys.argv[1:] if argv is None else argv)
             pathlib.Path(out).write_text(scenario_with_per_beat_turn(
-                base, name, float(handover), a.t0, d, turn, command, over),
+                base, name, float(handover), a.t0, d, turn, command, over, base_set),
                 encoding='utf-8')
             print(f'scenario written to {out}')
     print(text, end='')

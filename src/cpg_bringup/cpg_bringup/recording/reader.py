@@ -19,8 +19,8 @@ Flattening rules:
 - Numbers and bools: 1-D arrays. Strings: 1-D arrays of str.
 - Sequences and fixed arrays of numbers: 2-D arrays ``(N, width)``; rows of
   another length are padded with NaN. When a sibling string sequence names the
-  elements (``name``, ``names``, ``*_names``; for CpgState ``sync_errors_rad``
-  and CpgParameters ``phase_offsets_rad`` the ``*_leaders``/``*_followers``
+  elements (``name``, ``names``, ``*_names``; for CpgState ``sync_errors_rad`` and
+  ``edge_offsets_rad`` and CpgParameters ``phase_offsets_rad`` the ``*_leaders``/``*_followers``
   pairs as ``leader->follower``), its names are the columns
   (``Table.columns[field]``) and every row is aligned by name.
 - Sequences of messages (``PoseArray.poses``): each leaf as a 2-D array
@@ -53,6 +53,7 @@ __all__ = ['Table', 'RawMessage', 'counts', 'iter_raw', 'iter_decoded', 'load', 
 # (type, field) -> (leaders, followers) naming the elements as 'leader->follower'
 _PAIR_COLUMNS = {
     ('cpg_interfaces/msg/CpgState', 'sync_errors_rad'): ('edge_leaders', 'edge_followers'),
+    ('cpg_interfaces/msg/CpgState', 'edge_offsets_rad'): ('edge_leaders', 'edge_followers'),
     ('cpg_interfaces/msg/CpgParameters', 'phase_offsets_rad'): ('phase_leaders',
                                                                 'phase_followers'),
 }

@@ -10,10 +10,16 @@ at a fixed wingbeat phase (the start of a beat: t = n / f). The CPG's common pha
 is one direction of z; its multiplier is 1 (a shift along the orbit).
 
 One evaluation builds the loop at z (position 0, heading 0, t = 0), runs one
-wingbeat of control ticks and reads z back.
+wingbeat of control ticks and reads z back. The CPG is built at z with the offsets in
+force that the section tick's command sets (a primer, a throwaway copy of the
+controller, computes it), so that the map is a function of z alone: with an offset
+ramp (CpgParameters.synchronized_ramp_s) the offsets in force are state the next command
+ramps from, and taking them from the previous evaluation's last command would make the
+map depend on the call before.
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -22,7 +28,7 @@ from cpg_flight_sim.frames import quat_from_euler
 from cpg_flight_sim.simulator import euler_from_state
 from cpg_network.network import CpgNetwork
 
-from ..closed_loop import ClosedLoop
+from ..closed_loop import ClosedLoop, command_to_cpg_parameters
 
 BODY_NAMES = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
 LATERAL = (1, 3, 5, 7)          # v, roll, p, r
@@ -61,7 +67,11 @@ class LoopMap:
         """Change the gains (the frequency must keep a whole number of ticks per beat)."""
         self.loop.base_settings = value.replace(mode='flapping', k_f_climb=0.0)
 
-    def _load(self, z: np.ndarray):
+    def _load(self, z: np.ndarray, controller: FlightController | None = None,
+              primer: FlightController | None = None):
+        """The loop at z with `controller` (default: a new one of the settings); the CPG's
+        parameters, offsets in force included, are those of `primer`'s command at z
+        (default: a copy of the controller's)."""
         z = np.asarray(z, dtype=float)
         x = np.zeros(13)
         x[2] = -ALTITUDE_M          # far above the ground floor; altitude is cyclic
@@ -72,8 +82,11 @@ class LoopMap:
         loop.sim.reset(state=x)
         loop.tick = 0
         loop.event = None
-        loop.controller = FlightController(self.settings, period_s=loop.options.control_period_s)
-        params = loop.cpg.parameters
+        loop.controller = controller or FlightController(
+            self.settings, period_s=loop.options.control_period_s)
+        primer = primer or copy.deepcopy(loop.controller)
+        params = command_to_cpg_parameters(primer.update(loop.vehicle_state()),
+                                           loop._cpg_base)
         loop.cpg = CpgNetwork(self.graph, params, state=z[8:].reshape(-1, 2))
 
     def _read(self) -> np.ndarray:
