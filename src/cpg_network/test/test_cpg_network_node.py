@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from cpg_network.graph import JOINTS_ONE_SEGMENT  # noqa: E402
-from cpg_network.network import REST_RADIUS_FRACTION  # noqa: E402
+from cpg_network.network import REST_RADIUS_FRACTION, SCALAR_NAMES  # noqa: E402
 from cpg_network.node import CpgNetworkNode  # noqa: E402
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -77,8 +77,7 @@ def message_from(params, stamp_ns=0, period_s=0.0):
     m = CpgParametersMsg()
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     m.period_s = period_s
-    for f in ('frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
-              'convergence_rate'):
+    for f in SCALAR_NAMES:
         setattr(m, f, float(getattr(params, f)))
     m.joint_names = list(params.amplitudes_rad)
     m.amplitudes_rad = [params.amplitudes_rad[j] for j in m.joint_names]
@@ -98,7 +97,7 @@ def test_declares_every_tunable_with_description_and_range(harness_factory):
     h = harness_factory()
     node = h.node
     names = ['frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
-             'convergence_rate', 'step_size_s', 'publish_decimation', 'input_timeout_s',
+             'convergence_rate', 'synchronized_ramp_s', 'step_size_s', 'publish_decimation', 'input_timeout_s',
              'amplitude_deg.right_flap', 'bias_deg.left_lead_lag',
              'phase_offset_deg.right_pitch.right_flap', 'phase_offset_deg.left_flap.right_flap']
     for n in names:
@@ -121,7 +120,7 @@ def test_publishes_joint_commands_with_the_six_names(harness_factory):
     assert np.all(np.diff(stamps) == 1_000_000)        # one per 1 ms step, in order
     s = h.states[-1]
     assert list(s.joint_names) == list(JOINTS_ONE_SEGMENT)
-    assert len(s.sync_errors_rad) == len(s.edge_leaders) == 10
+    assert len(s.sync_errors_rad) == len(s.edge_leaders) == len(s.edge_offsets_rad) == 10
 
 
 def test_valid_set_parameters_takes_effect(harness_factory):
@@ -260,6 +259,30 @@ def test_lockstep_applies_a_set_at_its_stamp(harness_factory):
     h.spin(0.1)
     assert len(h.cmds) == 20
     assert h.node.network.parameters.sigma == -1.0
+
+
+def test_synchronized_ramp_through_the_topic(harness_factory):
+    """A set with synchronized_ramp_s moves the offsets in force (cpg_state's
+    edge_offsets_rad) to the commanded ones over T, the errors staying at round-off
+    (from the synchronized start, seed -1)."""
+    h = harness_factory(pacing='lockstep', wait_for_parameters=True, input_timeout_s=5.0,
+                        seed=-1)
+    h.wait_matched()
+    p0 = h.node.network.parameters.updated(synchronized_ramp_s=0.02)
+    h.pub.publish(message_from(p0, 0, 0.1))
+    key = ('right_lead_lag', 'right_flap')
+    target = p0.phase_offsets_rad[key] + 0.4
+    h.pub.publish(message_from(p0.updated(phase_offsets_rad={key: target}), 100_000_000, 0.1))
+    assert h.spin(5.0, lambda: len(h.cmds) >= 200 and len(h.states) >= 20)
+    assert h.node.network.parameters.synchronized_ramp_s == 0.02
+    edge = h.node.graph.edge_index(*key)
+    t = np.array([stamp_ns(m) for m in h.states]) * 1e-9
+    offs = np.array([m.edge_offsets_rad[edge] for m in h.states])
+    assert offs[t < 0.1] == pytest.approx(p0.phase_offsets_rad[key])
+    mid = (t > 0.1) & (t < 0.12)
+    assert np.all((offs[mid] > p0.phase_offsets_rad[key]) & (offs[mid] < target))
+    assert offs[t >= 0.12] == pytest.approx(target)
+    assert max(np.abs(m.sync_errors_rad).max() for m in h.states) < 1e-12
 
 
 def test_lockstep_long_promise_does_not_block_the_node(harness_factory):
