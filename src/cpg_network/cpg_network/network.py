@@ -587,7 +587,9 @@ class CpgNetwork:
         return a @ xf - s * xf
 
     def rhs(self, state: np.ndarray | None = None) -> np.ndarray:
-        """x' (N, 2) [rad/s] of Eq. (2) at `state` (default: the current state)."""
+        """x' (N, 2) [rad/s] of Eq. (2) at `state` (default: the current state), with the
+        offsets and amplitudes in force held (a running synchronized ramp adds its turning
+        and scaling, which `outputs` includes in the velocities)."""
         xf = self._x if state is None else np.asarray(state, dtype=float).reshape(-1)
         upper = self._upper if state is None else self._switch @ xf >= 0.0
         return self._rhs(xf, self._matrix(upper)).reshape(self._n, 2)
