@@ -10,6 +10,11 @@ flight_controller:
     # CPG constants (Table 1).
     coupling_gain: 50.0
     convergence_rate: 10.0
+    # 0: the paper's Eq. 2 (a new phase offset is in force at once, the coupling pulls);
+    # T > 0: the CPG ramps offsets and amplitudes over T with its oscillators turned and
+    # scaled along, synchronized throughout (beyond the paper; the main flight's
+    # scenario sets 0.01, docs/cpg_network.md).
+    synchronized_ramp_s: 0.0
     amp_flap_deg: 50.0
     amp_pitch_deg: 30.0
     amp_lead_lag_deg: 15.0
