@@ -501,8 +501,6 @@ class CpgNetwork:
         delta_old, switch_old = self._delta, self._switch
         self._params = p
         self._load(p, offs)
-        if self._delta and (delta_old == 0.0 or not np.array_equal(switch_old, self._switch)):
-            self._upper = self._switch @ self._x >= 0.0
         target = self._gauged_potentials(offs)
         if self._on_first_parameters:
             # Not yet stepped from the default start: start on these parameters' cycle.
@@ -513,19 +511,22 @@ class CpgNetwork:
         self._b += a_old - self._a         # the oscillators are not touched (module doc)
         if p.synchronized_ramp_s <= 0.0:
             self._stop_ramp(target)        # Eq. (2): in force at once, the coupling pulls
-            return
-        # From the values in force to the commanded ones; each phase the short way round.
-        turn = np.asarray(wrap_angle(target - self._phi), dtype=float)
-        grow = self._rho - rho_old
-        self._rho = rho_old
-        if np.any(turn != 0.0) or np.any(grow != 0.0):
-            T = p.synchronized_ramp_s
-            self._phi_target, self._rho_target = self._phi + turn, rho_old + grow
-            self._phi_rate, self._rho_rate = turn / T, grow / T
-            self._ramp_left = T
-        elif self._ramp_left > 0.0:
-            self._stop_ramp(self._phi)
-        self._apply_in_force()
+        else:
+            # From the values in force to the commanded ones; each phase the short way.
+            turn = np.asarray(wrap_angle(target - self._phi), dtype=float)
+            grow = self._rho - rho_old
+            self._rho = rho_old
+            if np.any(turn != 0.0) or np.any(grow != 0.0):
+                T = p.synchronized_ramp_s
+                self._phi_target, self._rho_target = self._phi + turn, rho_old + grow
+                self._phi_rate, self._rho_rate = turn / T, grow / T
+                self._ramp_left = T
+            elif self._ramp_left > 0.0:
+                self._stop_ramp(self._phi)
+            self._apply_in_force()
+        # The half-cycles of Eq. (3) under the switching function now in force.
+        if self._delta and (delta_old == 0.0 or not np.array_equal(switch_old, self._switch)):
+            self._upper = self._switch @ self._x >= 0.0
 
     def _stop_ramp(self, phi: np.ndarray) -> None:
         """No ramp: `phi` and the current rho in force."""
