@@ -363,6 +363,7 @@ class CpgNetwork:
         # Matrix positions of each edge's 2x2 block, entries (00, 01, 10, 11).
         self._blk_rows = (2 * self._hear[:, None] + np.array([0, 0, 1, 1])).ravel()
         self._blk_cols = (2 * self._heard[:, None] + np.array([0, 1, 0, 1])).ravel()
+        self._blk_values = np.empty((len(graph.edges), 4))
         patterns = dict(patterns or {})
         unknown = sorted(set(patterns) - set(graph.joints))
         if unknown:
@@ -427,20 +428,26 @@ class CpgNetwork:
         phi = self.graph.potentials(offs)
         return phi - phi.mean()
 
-    def _apply_in_force(self) -> None:
+    def _apply_in_force(self, amplitudes: bool = True) -> None:
         """Set the right-hand side to the potentials and amplitudes in force: what derives
-        from them changes, the rest is `_load`'s."""
+        from them changes, the rest is `_load`'s (amplitudes=False: they did not move)."""
         phi, rho = self._phi, self._rho
-        self._lam_inv_rho2 = self._lam / (rho * rho)
+        if amplitudes:
+            self._lam_inv_rho2 = self._lam / (rho * rho)
+            self._ratio = rho[self._hear] / rho[self._heard]
+            self._kr = self._k * self._ratio
         offs = phi[self._hear] - phi[self._heard]
         self._offsets = offs
         c, s = np.cos(offs), np.sin(offs)
         self._cos, self._sin = c, s
-        self._ratio = rho[self._hear] / rho[self._heard]
-        kr = self._kr = self._k * self._ratio
+        kr = self._kr
         # Each edge has its own block (i != j, no edge twice): assignment = _load's add.at.
-        self._a0[self._blk_rows, self._blk_cols] = np.stack(
-            [kr * c, -kr * s, kr * s, kr * c], axis=1).ravel()
+        blk = self._blk_values
+        np.multiply(kr, c, out=blk[:, 0])
+        np.multiply(kr, s, out=blk[:, 2])
+        np.negative(blk[:, 2], out=blk[:, 1])
+        blk[:, 3] = blk[:, 0]
+        self._a0[self._blk_rows, self._blk_cols] = blk.ravel()
         self._a_matrix = None
         self._mode_matrices = {}
         if self.split_cycle_switching == 'common':
@@ -541,6 +548,7 @@ class CpgNetwork:
         held is x = rho_i R(phi_i) y_i of the network with unit amplitudes and no offsets,
         so the state at the step's end is the ramp's exact solution there (module doc)."""
         rho = self._rho
+        amplitudes = bool(np.any(self._rho_rate != 0.0))
         if h >= self._ramp_left * (1.0 - 1e-9):
             turn, rho_new = self._phi_target - self._phi, self._rho_target
             self._phi = self._phi_target
@@ -550,13 +558,15 @@ class CpgNetwork:
             turn, rho_new = self._phi_rate * h, rho + self._rho_rate * h
             self._phi = self._phi + turn
             self._ramp_left -= h
-        self._rho = rho_new
-        scale = rho_new / rho
-        c, s = scale * np.cos(turn), scale * np.sin(turn)
+        c, s = np.cos(turn), np.sin(turn)
+        if amplitudes:
+            scale = rho_new / rho
+            c, s = scale * c, scale * s
+            self._rho = rho_new
         x1, x2 = self._x[0::2].copy(), self._x[1::2].copy()
         self._x[0::2] = c * x1 - s * x2
         self._x[1::2] = s * x1 + c * x2
-        self._apply_in_force()
+        self._apply_in_force(amplitudes)
         if self._delta and self.split_cycle_switching == 'own':
             self._upper = self._switch @ self._x >= 0.0   # v_i turned with x_i
 
@@ -751,8 +761,12 @@ class CpgNetwork:
         other._x = self._x.copy()
         other._upper = self._upper.copy()
         other._b = self._b.copy()
-        for name in ('_phi', '_phi_target', '_phi_rate', '_rho', '_rho_target', '_rho_rate'):
+        # The ramp's state, and what a ramp updates in place (the coupling blocks of a0, the
+        # common switching function, the block buffer).
+        for name in ('_phi', '_phi_target', '_phi_rate', '_rho', '_rho_target', '_rho_rate',
+                     '_a0', '_switch', '_blk_values'):
             setattr(other, name, getattr(self, name).copy())
+        other._mode_matrices = dict(self._mode_matrices)
         return other
 
 

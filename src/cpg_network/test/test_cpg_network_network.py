@@ -441,3 +441,20 @@ def test_velocity_is_the_derivative_during_a_synchronized_ramp():
     ts, pos, vel = run(net, 0.015, h=h)
     central = (pos[2:] - pos[:-2]) / (2 * h)
     assert np.abs(central - vel[1:-1]).max() < 1e-4 * np.abs(vel).max()
+
+
+def test_a_copy_ramps_on_its_own():
+    """A ramp updates the coupling in place: a copy made in the middle of one must not
+    share it, so that both go on as one network alone would."""
+    net = CpgNetwork(G)
+    p = net.parameters.updated(synchronized_ramp_s=0.02)
+    net.set_parameters(p)
+    run(net, 0.05)
+    net.set_parameters(p.updated(phase_offsets_rad={LL: -math.pi / 2 + 0.5},
+                                 amplitudes_rad={'right_lead_lag': D(20)}))
+    run(net, 0.005)
+    twin = net.copy()
+    run(net, 0.03)                                   # to the end of the ramp and past it
+    run(twin, 0.03)
+    assert np.array_equal(twin.state, net.state)
+    assert np.array_equal(twin.offsets_in_force, net.offsets_in_force)
