@@ -58,7 +58,8 @@ def command_to_cpg_parameters(command: CpgCommand, base: CpgParameters) -> CpgPa
         frequency_hz=command.frequency_hz, sigma=command.sigma,
         split_cycle_delta_rad_s=command.split_cycle_delta_rad_s,
         coupling_gain=command.coupling_gain, convergence_rate=command.convergence_rate,
-        synchronized_ramp_s=command.synchronized_ramp_s, amplitudes_rad=command.amplitudes_rad, biases_rad=command.biases_rad,
+        synchronized_ramp_s=command.synchronized_ramp_s,
+        amplitudes_rad=command.amplitudes_rad, biases_rad=command.biases_rad,
         phase_offsets_rad=command.phase_offsets_rad)
 
 

@@ -252,7 +252,8 @@ class ControllerSettings:
                        'beat_input_ref': 'the 4 corrections of the orbit [rad]'}[name]
                     + ')')
         if not 0.0 <= self.synchronized_ramp_s <= 10.0:
-            raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s}: accepted 0 (Eq. 2) to 10 s')
+            raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s}: accepted 0 '
+                             '(Eq. 2) to 10 s')
         for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
                      'beat_rate_limit', 'beat_input_limit'):
             if getattr(self, name) < 0.0:
@@ -494,7 +495,8 @@ class FlightController:
             frequency_hz=frequency, sigma=st.sigma,
             split_cycle_delta_rad_s=s.split_cycle_delta_rad_s,
             coupling_gain=s.coupling_gain, convergence_rate=s.convergence_rate,
-            synchronized_ramp_s=s.synchronized_ramp_s, amplitudes_rad=amplitudes, biases_rad=bias_by_joint, phase_offsets_rad=offsets)
+            synchronized_ramp_s=s.synchronized_ramp_s, amplitudes_rad=amplitudes,
+            biases_rad=bias_by_joint, phase_offsets_rad=offsets)
         self.last_command = command
         return command
 

@@ -12,12 +12,12 @@ A scenario file::
 
 Each event sets controller settings (names as in `ControllerSettings`, angles as
 `<name>_deg`) at time `t`. With `ramp_s`, numeric settings (and the elements of the
-vector ones) move linearly from
-their values at `t` to the new ones over `ramp_s` seconds; booleans and the mode
-switch at `t`. An event that starts while another still ramps applies at its own time
-(until session 7 it waited for the ramp to end); for a setting both move, the later
-takes over from the value at its time. The file is validated when loaded: an unknown setting, an event out
-of order or outside the duration is refused with the event named.
+vector ones) move linearly from their values at `t` to the new ones over `ramp_s`
+seconds; booleans and the mode switch at `t`. An event that starts while another
+still ramps applies at its own time (until session 7 it waited for the ramp to end);
+for a setting both move, the later takes over from the value at its time. The file
+is validated when loaded: an unknown setting, an event out of order or outside the
+duration is refused with the event named.
 """
 from __future__ import annotations
 

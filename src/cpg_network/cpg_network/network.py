@@ -139,8 +139,8 @@ class CpgParameters:
         s(self, 'synchronized_ramp_s', _finite('synchronized_ramp_s', self.synchronized_ramp_s,
                                          '0 (Eq. 2) to 10 s'))
         if not 0.0 <= self.synchronized_ramp_s <= MAX_SYNCHRONIZED_RAMP_S:
-            raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s!r} s: accepted 0 (the '
-                             f"paper's Eq. 2) to {MAX_SYNCHRONIZED_RAMP_S:g} s")
+            raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s!r} s: accepted '
+                             f"0 (the paper's Eq. 2) to {MAX_SYNCHRONIZED_RAMP_S:g} s")
         s(self, 'split_cycle_delta_rad_s',
           _finite('split_cycle_delta_rad_s', self.split_cycle_delta_rad_s,
                   '0 <= delta < omega / 2'))

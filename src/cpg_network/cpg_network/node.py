@@ -96,10 +96,11 @@ SCALAR_DESCRIPTORS = {
                                 '0 = symmetric stroke', 0.0, 150.0),
     'coupling_gain': ('coupling gain k of Eq. (2), >= 0 (Table 1: 50)', 0.0, 1000.0),
     'convergence_rate': ('convergence rate lambda of Eq. (1), > 0 (Table 1: 10)', 1e-3, 1000.0),
-    'synchronized_ramp_s': ('phase-offset changes: 0 = Eq. (2), in force at once, the coupling pulls; '
-                      'T > 0 = the offsets in force ramp to new ones over T [s] with the '
-                      'oscillators turned along, synchronized throughout (docs/cpg_network.md)',
-                      0.0, 10.0),
+    'synchronized_ramp_s': ('changes of the phase offsets and amplitudes: 0 = Eq. (2), in '
+                            'force at once, the coupling pulls; T > 0 = the values in force '
+                            'ramp to new ones over T [s] with the oscillators turned and '
+                            'scaled along, synchronized throughout (docs/cpg_network.md)',
+                            0.0, 10.0),
 }
 
 

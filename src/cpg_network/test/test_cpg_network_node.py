@@ -97,7 +97,8 @@ def test_declares_every_tunable_with_description_and_range(harness_factory):
     h = harness_factory()
     node = h.node
     names = ['frequency_hz', 'sigma', 'split_cycle_delta_rad_s', 'coupling_gain',
-             'convergence_rate', 'synchronized_ramp_s', 'step_size_s', 'publish_decimation', 'input_timeout_s',
+             'convergence_rate', 'synchronized_ramp_s', 'step_size_s', 'publish_decimation',
+             'input_timeout_s',
              'amplitude_deg.right_flap', 'bias_deg.left_lead_lag',
              'phase_offset_deg.right_pitch.right_flap', 'phase_offset_deg.left_flap.right_flap']
     for n in names:
