@@ -47,6 +47,7 @@ class Scenario:
     changes: Mapping          # the scenario's own settings at t = 0 (internal names)
     events: tuple
     _ramp_starts: dict = field(default_factory=dict, compare=False, repr=False)
+    _done_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def settings(self) -> ControllerSettings:
@@ -65,10 +66,16 @@ class Scenario:
     def _settings_before(self, upto: int, t: float, base: ControllerSettings
                          ) -> ControllerSettings:
         """The settings at t from the scenario's own and its first `upto` events."""
-        current = base.replace(**self.changes)
-        for i, event in enumerate(self.events[:upto]):
-            if t < event.t:
-                break
+        events = self.events[:upto]
+        started = 0
+        while started < len(events) and events[started].t <= t:
+            started += 1
+        # Events before the first one still ramping are done: their result is cached.
+        first = next((i for i in range(started) if events[i].ramp_s > 0.0
+                      and t < events[i].t + events[i].ramp_s), started)
+        current = self._done(first, base)
+        for i in range(first, started):
+            event = events[i]
             if event.ramp_s > 0.0 and t < event.t + event.ramp_s:
                 w = (t - event.t) / event.ramp_s
                 start = self._ramp_start(i, base)
@@ -85,6 +92,18 @@ class Scenario:
                 current = current.replace(**changes)
             else:
                 current = current.replace(**event.changes)
+        return current
+
+    def _done(self, n: int, base: ControllerSettings) -> ControllerSettings:
+        """The scenario's own settings and its first n events, all applied in full, over
+        `base` (cached per base: settings are validated when built, and the closed loop
+        asks every tick)."""
+        cached = self._done_cache.get(n)
+        if cached is not None and (cached[0] is base or cached[0] == base):
+            return cached[1]
+        current = base.replace(**self.changes) if n == 0 else \
+            self._done(n - 1, base).replace(**self.events[n - 1].changes)
+        self._done_cache[n] = (base, current)
         return current
 
     def _ramp_start(self, i: int, base: ControllerSettings) -> ControllerSettings:
