@@ -98,12 +98,18 @@ class Scenario:
         """The scenario's own settings and its first n events, all applied in full, over
         `base` (cached per base: settings are validated when built, and the closed loop
         asks every tick)."""
-        cached = self._done_cache.get(n)
-        if cached is not None and (cached[0] is base or cached[0] == base):
-            return cached[1]
-        current = base.replace(**self.changes) if n == 0 else \
-            self._done(n - 1, base).replace(**self.events[n - 1].changes)
-        self._done_cache[n] = (base, current)
+        cache = self._done_cache
+        if cache.get('base') is not base and cache.get('base') != base:
+            cache.clear()
+            cache['base'] = base
+        k = n
+        while k > 0 and k not in cache:
+            k -= 1
+        current = cache[k] if k in cache else base.replace(**self.changes)
+        cache[k] = current
+        for i in range(k, n):          # iteratively: a scenario may have many events
+            current = current.replace(**self.events[i].changes)
+            cache[i + 1] = current
         return current
 
     def _ramp_start(self, i: int, base: ControllerSettings) -> ControllerSettings:

@@ -173,6 +173,19 @@ def test_an_event_during_another_events_ramp_applies_at_its_time():
     assert sc.settings_at(6.0).k_theta == -2.0
 
 
+def test_a_long_timeline_in_any_order_of_queries():
+    """3000 events (the done prefix is cached per base, built iteratively), asked late,
+    early and late again, and over another base."""
+    events = [{'t': 0.001 * i, 'set': {'frequency_hz': 8.0 + 0.001 * i}} for i in range(3000)]
+    sc = scenario_from_mapping({'name': 'long', 'duration_s': 10.0, 'timeline': events})
+    assert sc.settings_at(2.9995).frequency_hz == pytest.approx(10.999)
+    assert sc.settings_at(1.0).frequency_hz == pytest.approx(9.0)
+    assert sc.settings_at(2.0).frequency_hz == pytest.approx(10.0)
+    other = ControllerSettings(k_theta=-1.0)
+    assert sc.settings_at(2.0, other).k_theta == -1.0
+    assert sc.settings_at(2.0).k_theta == 0.0
+
+
 def test_the_command_carries_the_synchronized_ramp():
     for ramp in (0.0, 0.01):
         c = FlightController(ControllerSettings(synchronized_ramp_s=ramp))
