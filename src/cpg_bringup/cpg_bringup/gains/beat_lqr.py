@@ -30,8 +30,11 @@ The turn (`turn_path`, `--turn ROLL RATE`): banked constant-offset orbits by con
 (Newton on the orbit and c* together, with the roll and the mean heading rate as
 constraints), each with its own gain, written as scenario events that move y*, c*, the
 section phase and K along the path (`--t0`, `--step-s`, `--return-at`); `--scenario-out`
-writes a whole scenario around a base one (how config/scenarios/paper_flight.yaml was
-made, its header has the commands).
+writes a whole scenario around a base one, with `--base-set` settings from t = 0 (how
+config/scenarios/paper_flight.yaml was made, its header has the command). `--set` changes
+the design's start settings (and is set in the flight at the handover); `--delta0-deg`
+gives the constant-offset orbit its Delta_0 where the start orbit's own mean would let
+Newton wander off.
 
 Measured (docs/beat_feedback.md): open loop |mu| 2.53 (longitudinal) and 1.11 (lateral);
 with K_body every multiplier but the phase's inside 0.86.
