@@ -519,8 +519,13 @@ class CpgNetwork:
         if p.synchronized_ramp_s <= 0.0:
             self._stop_ramp(target)        # Eq. (2): in force at once, the coupling pulls
         else:
-            # From the values in force to the commanded ones; each phase the short way.
-            turn = np.asarray(wrap_angle(target - self._phi), dtype=float)
+            # From the values in force to the commanded ones: the pattern's change relative to
+            # joint 0, each joint the short way, then the common part taken out (zero mean,
+            # module doc). Relative first: a potential that wraps past +-pi moves the mean of
+            # the wrapped potentials by 2 pi / N, which is no change of the pattern.
+            rel = np.asarray(wrap_angle((target - target[0]) - (self._phi - self._phi[0])),
+                             dtype=float)
+            turn = rel - rel.mean()
             grow = self._rho - rho_old
             self._rho = rho_old
             if np.any(turn != 0.0) or np.any(grow != 0.0):

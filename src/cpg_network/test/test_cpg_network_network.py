@@ -458,3 +458,24 @@ def test_a_copy_ramps_on_its_own():
     run(twin, 0.03)
     assert np.array_equal(twin.state, net.state)
     assert np.array_equal(twin.offsets_in_force, net.offsets_in_force)
+
+
+def test_an_offset_that_wraps_past_pi_is_a_small_change():
+    """Delta from +179 to -179 deg is a 2-deg change: the ramp turns that joint by 5/6 of
+    it and the others by -1/6 (zero mean), not the whole pattern by 2 pi / N."""
+    net = CpgNetwork(G)
+    p = net.parameters.updated(synchronized_ramp_s=0.01, phase_offsets_rad={LL: D(179.0)})
+    net.set_parameters(p)
+    run(net, 0.05)
+    net.set_parameters(p.updated(phase_offsets_rad={LL: D(-179.0)}))
+    run(net, 0.01)
+    free = CpgNetwork(G)                  # the same 60 ms without the change
+    free.set_parameters(p)
+    run(free, 0.06)
+    turned = np.degrees(wrap(np.arctan2(net.state[:, 1], net.state[:, 0])
+                             - np.arctan2(free.state[:, 1], free.state[:, 0])))
+    k = G.index('right_lead_lag')
+    expected = np.full(len(G.joints), -2.0 / 6.0)
+    expected[k] = 2.0 * 5.0 / 6.0
+    assert np.allclose(turned, expected, atol=1e-9)
+    assert np.abs(net.sync_errors()).max() < 1e-12
