@@ -152,9 +152,9 @@ class ControllerSettings:
     # CPG network constants (Table 1).
     coupling_gain: float = 50.0        # k
     convergence_rate: float = 10.0     # lambda
-    # Phase offsets: 0, Eq. (2) (a new offset is in force at once, the coupling pulls);
-    # T > 0, the CPG ramps them over T with the oscillators turned along, synchronized
-    # throughout (beyond the paper, docs/cpg_network.md).
+    # Phase offsets and amplitudes: 0, Eq. (2) (in force at once, the coupling pulls);
+    # T > 0, the CPG ramps them over T with the oscillators turned and scaled along,
+    # synchronized throughout (beyond the paper, docs/cpg_network.md).
     synchronized_ramp_s: float = 0.0
     split_cycle_delta_rad_s: float = 0.0
     amp_flap: float = _deg(50.0)       # rho_1 = rho_5

@@ -12,8 +12,9 @@ float64 sigma                   # Hopf bifurcation parameter: +1 flapping, -1 gl
 float64 split_cycle_delta_rad_s # delta of Eq. (3); 0 = symmetric stroke
 float64 coupling_gain           # k of Eq. (2), >= 0
 float64 convergence_rate        # lambda of Eq. (1), > 0
-float64 synchronized_ramp_s           # 0: new phase offsets in force at once (Eq. 2); T > 0 [s]:
-                                # reached linearly over T, oscillators turned along
+float64 synchronized_ramp_s     # 0: new phase offsets and amplitudes in force at once
+                                # (Eq. 2); T > 0 [s]: reached linearly over T, the
+                                # oscillators turned and scaled along
 
 # Per-oscillator values, named by joint. Empty arrays leave the values unchanged.
 string[] joint_names

@@ -21,5 +21,5 @@ string[] edge_leaders
 string[] edge_followers
 float64[] sync_errors_rad
 # The phase offsets Delta_ij in force per edge (the commanded ones, except while an
-# offset ramp runs: CpgParameters.synchronized_ramp_s) [rad]; the errors above are to these.
+# synchronized ramp runs: CpgParameters.synchronized_ramp_s) [rad]; the errors above are to these.
 float64[] edge_offsets_rad

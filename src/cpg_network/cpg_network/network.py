@@ -26,18 +26,20 @@ would come back at an unpredictable phase (docs/cpg_network.md). Changes of rho,
 omega, sigma, k, lambda, delta and the offsets leave x (so the commands) continuous;
 they change only the right-hand side.
 
-Phase offsets, two ways (`CpgParameters.synchronized_ramp_s`, docs/cpg_network.md):
+Phase offsets and amplitudes, two ways (`CpgParameters.synchronized_ramp_s`,
+docs/cpg_network.md):
 
-* synchronized_ramp_s = 0, the paper's Eq. (2): a new Delta_ij takes effect at once in the
-  coupling and the coupling pulls the oscillators to it. While the offsets move, the
-  network lags them: the synchronization residual the paper reports (<= 0.2 deg), and
-  tens of degrees when a law such as Eq. (19) moves Delta_32 within each wingbeat.
-* synchronized_ramp_s = T > 0 (beyond the paper): the offsets in force move linearly from
-  where they are to the commanded ones over T, and each oscillator turns along with its
-  own phase potential, x_i' = (Eq. 2 at the offsets in force) + phi_i' J x_i. The
-  synchronized cycle of the moving offsets is then an exact solution: the oscillators
-  stay synchronized to the offsets in force however fast these move, and the coupling
-  only has to reject disturbances. The potentials are taken with zero mean, which is
+* synchronized_ramp_s = 0, the paper's Eq. (2): a new Delta_ij or rho_i takes effect at
+  once in the right-hand side and the coupling pulls the oscillators to it. While they
+  move, the network lags them: the synchronization residual the paper reports (<= 0.2
+  deg), and tens of degrees when a law such as Eq. (19) moves Delta_32 within each beat.
+* synchronized_ramp_s = T > 0 (beyond the paper): the offsets and amplitudes in force
+  move linearly from where they are to the commanded ones over T, and each oscillator
+  turns and scales with its own, x_i' = (Eq. 2 at the values in force) + phi_i' J x_i
+  + (rho_i'/rho_i) x_i (phi_i: its phase potential). The synchronized cycle of the
+  moving pattern is then an exact solution: the oscillators stay synchronized to the
+  values in force however fast these move, and the coupling only has to reject
+  disturbances. The potentials are taken with zero mean, which is
   where the coupled network of a balanced, bidirectional graph settles (its mean phase
   does not feel the offsets), so the joints end where Eq. (2) would take them, without
   the transient. `sync_errors` are those to the offsets in force; the commanded ones are
@@ -100,9 +102,9 @@ class CpgParameters:
     frequency_hz: omega / (2 pi) > 0. sigma: bifurcation parameter (+1 flapping, -1
     gliding). split_cycle_delta_rad_s: delta of Eq. (3), 0 <= delta < omega / 2.
     coupling_gain: k >= 0. convergence_rate: lambda > 0. synchronized_ramp_s: 0 (Eq. 2: new
-    offsets take effect at once and the coupling pulls) or the time over which the
-    offsets in force ramp to new ones with the oscillators turned along (module doc),
-    0 <= T <= 10 s. amplitudes_rad: rho_i > 0 by joint. biases_rad: a_i by joint.
+    offsets and amplitudes take effect at once and the coupling pulls) or the time over
+    which those in force ramp to new ones with the oscillators turned and scaled along
+    (module doc), 0 <= T <= 10 s. amplitudes_rad: rho_i > 0 by joint. biases_rad: a_i by joint.
     phase_offsets_rad: Delta_ij keyed by (i, j), i leads j; a key may name either
     orientation of a bidirectional pair.
 
