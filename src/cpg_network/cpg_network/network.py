@@ -366,6 +366,14 @@ class CpgNetwork:
         self._blk_rows = (2 * self._hear[:, None] + np.array([0, 0, 1, 1])).ravel()
         self._blk_cols = (2 * self._heard[:, None] + np.array([0, 1, 0, 1])).ravel()
         self._blk_values = np.empty((len(graph.edges), 4))
+        # Switching functions of Eq. (3): S (M, 2N), and which one sets each Omega_i; the
+        # common one is set with the offsets (`_set_pattern`).
+        if split_cycle_switching == 'own':
+            self._switch = np.zeros((n, 2 * n))
+            self._switch[np.arange(n), 2 * np.arange(n) + 1] = 1.0
+            self._owner = np.arange(n)
+        else:
+            self._owner = np.zeros(n, dtype=int)
         patterns = dict(patterns or {})
         unknown = sorted(set(patterns) - set(graph.joints))
         if unknown:
@@ -431,19 +439,26 @@ class CpgNetwork:
         return phi - phi.mean()
 
     def _apply_in_force(self, amplitudes: bool = True) -> None:
-        """Set the right-hand side to the potentials and amplitudes in force: what derives
-        from them changes, the rest is `_load`'s (amplitudes=False: they did not move)."""
-        phi, rho = self._phi, self._rho
+        """Set the right-hand side to the potentials and amplitudes in force (amplitudes=False:
+        they did not move), through `_set_pattern` as `_load` does."""
+        phi = self._phi
+        self._set_pattern(phi[self._hear] - phi[self._heard], phi - phi[0], amplitudes)
+
+    def _set_pattern(self, offs: np.ndarray, ref: np.ndarray, amplitudes: bool = True) -> None:
+        """What derives from the edge offsets `offs` and the amplitudes self._rho: the cubic
+        term's lambda / rho^2, the coupling blocks k (rho_i/rho_j) R(Delta_ij) of a0, and the
+        switching functions of Eq. (3) (`ref`: the offsets' potentials, 0 at joints[0]).
+        amplitudes=False keeps the rho-derived terms (only the offsets moved)."""
+        rho, n = self._rho, self._n
         if amplitudes:
             self._lam_inv_rho2 = self._lam / (rho * rho)
             self._ratio = rho[self._hear] / rho[self._heard]
             self._kr = self._k * self._ratio
-        offs = phi[self._hear] - phi[self._heard]
         self._offsets = offs
         c, s = np.cos(offs), np.sin(offs)
         self._cos, self._sin = c, s
         kr = self._kr
-        # Each edge has its own block (i != j, no edge twice): assignment = _load's add.at.
+        # Each edge has its own block (i != j, no edge twice), entries (00, 01, 10, 11).
         blk = self._blk_values
         np.multiply(kr, c, out=blk[:, 0])
         np.multiply(kr, s, out=blk[:, 2])
@@ -452,53 +467,32 @@ class CpgNetwork:
         self._a0[self._blk_rows, self._blk_cols] = blk.ravel()
         self._a_matrix = None
         self._mode_matrices = {}
+        # The common switching function of Eq. (3) (the 'own' ones, v_i, never change).
         if self.split_cycle_switching == 'common':
-            ref = phi - phi[0]                      # the switching frame: phi = 0 at joints[0]
-            self._switch[0, 0::2] = -np.sin(ref) / rho
-            self._switch[0, 1::2] = np.cos(ref) / rho
+            sw = np.zeros((1, 2 * n))
+            sw[0, 0::2] = -np.sin(ref) / rho
+            sw[0, 1::2] = np.cos(ref) / rho
+            self._switch = sw
 
     def _load(self, p: CpgParameters, offs: np.ndarray):
         g = self.graph
         n = self._n
         self._rho = np.array([p.amplitudes_rad[j] for j in g.joints])
         self._a = np.array([p.biases_rad[j] for j in g.joints])
-        self._offsets = offs
         self._lam = p.convergence_rate
         self._sigma = p.sigma
         self._omega = p.omega_rad_s
         self._delta = p.split_cycle_delta_rad_s
         self._sigma_sc = split_cycle_sigma(self._omega, self._delta) if self._delta else 0.0
-        self._lam_inv_rho2 = self._lam / (self._rho * self._rho)
-        k = p.coupling_gain
-        # Linear part without the rotation: lambda sigma I - k m_i I + k sum ratio R.
+        self._k = k = p.coupling_gain
+        # Linear part without the rotation: lambda sigma I - k m_i I (+ the coupling blocks).
         a0 = np.zeros((2 * n, 2 * n))
         m = np.bincount(self._hear, minlength=n).astype(float)
         diag = self._lam * self._sigma - k * m
         a0[np.arange(2 * n), np.arange(2 * n)] = np.repeat(diag, 2)
-        ratio = self._rho[self._hear] / self._rho[self._heard]
-        c, s = np.cos(offs), np.sin(offs)
-        self._ratio, self._cos, self._sin = ratio, c, s
-        # Blocks k ratio_e R(Delta_e) at (i, j) for every edge e, in one scatter-add.
-        self._k = k
-        kr = self._kr = k * ratio
-        np.add.at(a0, (self._blk_rows, self._blk_cols),
-                  np.stack([kr * c, -kr * s, kr * s, kr * c], axis=1).ravel())
         self._a0 = a0
         self._rot_rows = np.arange(n) * 2
-        self._a_matrix = None
-        self._mode_matrices = {}
-        # Switching functions of Eq. (3): S (M, 2N), and which one sets each Omega_i.
-        if self.split_cycle_switching == 'own':
-            sw = np.zeros((n, 2 * n))
-            sw[np.arange(n), 2 * np.arange(n) + 1] = 1.0
-            self._owner = np.arange(n)
-        else:
-            phi = self.graph.potentials(offs)
-            sw = np.zeros((1, 2 * n))
-            sw[0, 0::2] = -np.sin(phi) / self._rho
-            sw[0, 1::2] = np.cos(phi) / self._rho
-            self._owner = np.zeros(n, dtype=int)
-        self._switch = sw
+        self._set_pattern(offs, self.graph.potentials(offs))
 
     def set_parameters(self, p: CpgParameters) -> None:
         """Apply `p` from the current time on; raises ValueError (nothing changed) if invalid.
@@ -769,9 +763,9 @@ class CpgNetwork:
         other._upper = self._upper.copy()
         other._b = self._b.copy()
         # The ramp's state, and what a ramp updates in place (the coupling blocks of a0, the
-        # common switching function, the block buffer).
+        # block buffer).
         for name in ('_phi', '_phi_target', '_phi_rate', '_rho', '_rho_target', '_rho_rate',
-                     '_a0', '_switch', '_blk_values'):
+                     '_a0', '_blk_values'):
             setattr(other, name, getattr(self, name).copy())
         other._mode_matrices = dict(self._mode_matrices)
         return other
