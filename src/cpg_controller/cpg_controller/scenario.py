@@ -46,8 +46,7 @@ class Scenario:
     initial_state: Mapping
     changes: Mapping          # the scenario's own settings at t = 0 (internal names)
     events: tuple
-    _ramp_starts: dict = field(default_factory=dict, compare=False, repr=False)
-    _done_cache: dict = field(default_factory=dict, compare=False, repr=False)
+    _caches: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def settings(self) -> ControllerSettings:
@@ -94,33 +93,36 @@ class Scenario:
                 current = current.replace(**event.changes)
         return current
 
-    def _done(self, n: int, base: ControllerSettings) -> ControllerSettings:
-        """The scenario's own settings and its first n events, all applied in full, over
-        `base` (cached per base: settings are validated when built, and the closed loop
-        asks every tick)."""
-        cache = self._done_cache
+    def _cache(self, base: ControllerSettings) -> dict:
+        """Settings derived from `base`, kept while the base stays the same (settings are
+        validated when built, and the closed loop asks every tick): 'done' by count of
+        events applied in full, 'ramp' by event index."""
+        cache = self._caches
         if cache.get('base') is not base and cache.get('base') != base:
             cache.clear()
-            cache['base'] = base
+            cache.update(base=base, done={}, ramp={})
+        return cache
+
+    def _done(self, n: int, base: ControllerSettings) -> ControllerSettings:
+        """The scenario's own settings and its first n events, all applied in full, over
+        `base`."""
+        done = self._cache(base)['done']
         k = n
-        while k > 0 and k not in cache:
+        while k > 0 and k not in done:
             k -= 1
-        current = cache[k] if k in cache else base.replace(**self.changes)
-        cache[k] = current
+        current = done[k] if k in done else base.replace(**self.changes)
+        done[k] = current
         for i in range(k, n):          # iteratively: a scenario may have many events
             current = current.replace(**self.events[i].changes)
-            cache[i + 1] = current
+            done[i + 1] = current
         return current
 
     def _ramp_start(self, i: int, base: ControllerSettings) -> ControllerSettings:
-        """The settings event i ramps from: those of the events before it, at its time
-        (cached per base: the closed loop asks every tick)."""
-        cached = self._ramp_starts.get(i)
-        if cached is not None and (cached[0] is base or cached[0] == base):
-            return cached[1]
-        start = self._settings_before(i, self.events[i].t, base)
-        self._ramp_starts[i] = (base, start)
-        return start
+        """The settings event i ramps from: those of the events before it, at its time."""
+        ramp = self._cache(base)['ramp']
+        if i not in ramp:
+            ramp[i] = self._settings_before(i, self.events[i].t, base)
+        return ramp[i]
 
     def label_at(self, t: float) -> str:
         label = ''
