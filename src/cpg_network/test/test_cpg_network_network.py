@@ -357,12 +357,20 @@ def test_default_start_follows_the_first_parameters():
 LL = ('right_lead_lag', 'right_flap')
 
 
-def _wingbeat_law(net, ramp_s, ticks=200, delta=0.0):
+def _ramping(ramp_s, settle_s, **changes):
+    """Configuration A started on the cycle of its defaults with `synchronized_ramp_s` =
+    ramp_s (and `changes`), run for settle_s: (network, its parameters)."""
+    net = CpgNetwork(G)
+    p = net.parameters.updated(synchronized_ramp_s=ramp_s, **changes)
+    net.set_parameters(p)
+    run(net, settle_s)
+    return net, p
+
+
+def _wingbeat_law(ramp_s, ticks=200, delta=0.0):
     """Eq. 19 as the flight moves it: Delta_32 swinging +-25 deg within each beat and the
     lead-lag amplitude +-5 deg, a new command every 10 ms; the largest |sync error| [rad]."""
-    p = net.parameters.updated(synchronized_ramp_s=ramp_s, split_cycle_delta_rad_s=delta)
-    net.set_parameters(p)
-    run(net, 0.2)
+    net, p = _ramping(ramp_s, 0.2, split_cycle_delta_rad_s=delta)
     offs, amps = dict(p.phase_offsets_rad), dict(p.amplitudes_rad)
     worst = 0.0
     for tick in range(ticks):
@@ -380,15 +388,12 @@ def _wingbeat_law(net, ramp_s, ticks=200, delta=0.0):
 def test_synchronized_ramp_keeps_the_network_synchronized_however_fast_the_pattern_moves(delta):
     """The synchronized cycle of the moving offsets and amplitudes is an exact solution
     with the ramp (module doc), with or without the split cycle; Eq. (2) lags degrees."""
-    assert _wingbeat_law(CpgNetwork(G), 0.01, delta=delta) < 1e-12
-    assert math.degrees(_wingbeat_law(CpgNetwork(G), 0.0, delta=delta)) > 2.0
+    assert _wingbeat_law(0.01, delta=delta) < 1e-12
+    assert math.degrees(_wingbeat_law(0.0, delta=delta)) > 2.0
 
 
 def test_synchronized_ramp_reaches_the_command_linearly_over_its_time():
-    net = CpgNetwork(G)
-    p = net.parameters.updated(synchronized_ramp_s=0.02)
-    net.set_parameters(p)
-    run(net, 0.1)
+    net, p = _ramping(0.02, 0.1)
     before = net.offsets_in_force[G.edge_index(*LL)]
     rho0 = net.amplitudes_in_force[G.index('right_lead_lag')]
     net.set_parameters(p.updated(phase_offsets_rad={LL: before + 0.4},
@@ -414,10 +419,7 @@ def test_synchronized_ramp_ends_where_eq2_settles():
               ('left_pitch', 'left_flap'): math.pi / 2 - 0.3}
     states = []
     for ramp in (0.0, 0.01):
-        net = CpgNetwork(G)
-        p = net.parameters.updated(synchronized_ramp_s=ramp)
-        net.set_parameters(p)
-        run(net, 0.2)
+        net, p = _ramping(ramp, 0.2)
         net.set_parameters(p.updated(phase_offsets_rad=change,
                                      amplitudes_rad={'right_lead_lag': 0.3}))
         run(net, 2.0)
@@ -431,10 +433,7 @@ def test_synchronized_ramp_ends_where_eq2_settles():
 
 
 def test_velocity_is_the_derivative_during_a_synchronized_ramp():
-    net = CpgNetwork(G)
-    p = net.parameters.updated(synchronized_ramp_s=0.02)
-    net.set_parameters(p)
-    run(net, 0.1)
+    net, p = _ramping(0.02, 0.1)
     net.set_parameters(p.updated(phase_offsets_rad={LL: -math.pi / 2 + 0.6},
                                  amplitudes_rad={'right_lead_lag': D(20)}))
     h = 1e-4
@@ -446,10 +445,7 @@ def test_velocity_is_the_derivative_during_a_synchronized_ramp():
 def test_a_copy_ramps_on_its_own():
     """A ramp updates the coupling in place: a copy made in the middle of one must not
     share it, so that both go on as one network alone would."""
-    net = CpgNetwork(G)
-    p = net.parameters.updated(synchronized_ramp_s=0.02)
-    net.set_parameters(p)
-    run(net, 0.05)
+    net, p = _ramping(0.02, 0.05)
     net.set_parameters(p.updated(phase_offsets_rad={LL: -math.pi / 2 + 0.5},
                                  amplitudes_rad={'right_lead_lag': D(20)}))
     run(net, 0.005)
@@ -463,15 +459,10 @@ def test_a_copy_ramps_on_its_own():
 def test_an_offset_that_wraps_past_pi_is_a_small_change():
     """Delta from +179 to -179 deg is a 2-deg change: the ramp turns that joint by 5/6 of
     it and the others by -1/6 (zero mean), not the whole pattern by 2 pi / N."""
-    net = CpgNetwork(G)
-    p = net.parameters.updated(synchronized_ramp_s=0.01, phase_offsets_rad={LL: D(179.0)})
-    net.set_parameters(p)
-    run(net, 0.05)
+    net, p = _ramping(0.01, 0.05, phase_offsets_rad={LL: D(179.0)})
     net.set_parameters(p.updated(phase_offsets_rad={LL: D(-179.0)}))
     run(net, 0.01)
-    free = CpgNetwork(G)                  # the same 60 ms without the change
-    free.set_parameters(p)
-    run(free, 0.06)
+    free, _ = _ramping(0.01, 0.06, phase_offsets_rad={LL: D(179.0)})   # without the change
     turned = np.degrees(wrap(np.arctan2(net.state[:, 1], net.state[:, 0])
                              - np.arctan2(free.state[:, 1], free.state[:, 0])))
     k = G.index('right_lead_lag')
