@@ -11,15 +11,14 @@ is one direction of z; its multiplier is 1 (a shift along the orbit).
 
 One evaluation builds the loop at z (position 0, heading 0, t = 0), runs one
 wingbeat of control ticks and reads z back. The CPG is built at z with the offsets in
-force that the section tick's command sets (a primer, a throwaway copy of the
-controller, computes it), so that the map is a function of z alone: with an offset
+force that the section tick's command sets (a primer, a throwaway controller in the
+same state, computes it), so that the map is a function of z alone: with an offset
 ramp (CpgParameters.synchronized_ramp_s) the offsets in force are state the next command
 ramps from, and taking them from the previous evaluation's last command would make the
 map depend on the call before.
 """
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -71,7 +70,7 @@ class LoopMap:
               primer: FlightController | None = None):
         """The loop at z with `controller` (default: a new one of the settings); the CPG's
         parameters, offsets in force included, are those of `primer`'s command at z
-        (default: a copy of the controller's)."""
+        (default: another new one; a caller that passes a controller passes its primer)."""
         z = np.asarray(z, dtype=float)
         x = np.zeros(13)
         x[2] = -ALTITUDE_M          # far above the ground floor; altitude is cyclic
@@ -82,9 +81,9 @@ class LoopMap:
         loop.sim.reset(state=x)
         loop.tick = 0
         loop.event = None
-        loop.controller = controller or FlightController(
-            self.settings, period_s=loop.options.control_period_s)
-        primer = primer or copy.deepcopy(loop.controller)
+        period = loop.options.control_period_s
+        loop.controller = controller or FlightController(self.settings, period_s=period)
+        primer = primer or FlightController(self.settings, period_s=period)
         params = command_to_cpg_parameters(primer.update(loop.vehicle_state()),
                                            loop._cpg_base)
         loop.cpg = CpgNetwork(self.graph, params, state=z[8:].reshape(-1, 2))
