@@ -46,6 +46,8 @@ P_ROT, P_AERO, P_TWO, P_R1 = 18, 19, 20, 21
 P_MASS, P_G, P_I, P_IINV = 22, 23, 24, 33
 P_HOLD = 42
 P_LO, P_HI = 43, 51
+P_CUB = 59
+RK4_WORK_ROWS = 13
 
 # terminal status codes of the loops
 ST_OK, ST_GROUND, ST_NAN, ST_SPEED, ST_RATE = 0, 1, 2, 3, 4
@@ -109,7 +111,9 @@ def _wing(vb0, vb1, vb2, wb0, wb1, wb2, phi, theta, psi, fold, phid, thetad, psi
     cl_off, cl_amp, cl_fac, cl_ph = p[P_DK], p[P_DK + 1], p[P_DK + 2], p[P_DK + 3]
     cd_off, cd_amp, cd_fac, cd_ph = p[P_DK + 4], p[P_DK + 5], p[P_DK + 6], p[P_DK + 7]
     cl0, cm0, cma, cn0 = p[P_CL0], p[P_CM0], p[P_CMA], p[P_CN0]
-    ap_l, bp_l, an_l, bn_l, ap_d, bp_d, an_d, bn_d = reversed_flow_cubics(p[P_DK:P_DK + 8])
+    # the reversed-flow cubics of Eq. (6), packed once by ModelData.from_params
+    ap_l, bp_l, an_l, bn_l = p[P_CUB], p[P_CUB + 1], p[P_CUB + 2], p[P_CUB + 3]
+    ap_d, bp_d, an_d, bn_d = p[P_CUB + 4], p[P_CUB + 5], p[P_CUB + 6], p[P_CUB + 7]
     ct, st = math.cos(theta), math.sin(theta)
     two = p[P_TWO] != 0.0
     r1 = p[P_R1]
@@ -152,8 +156,12 @@ def _wing(vb0, vb1, vb2, wb0, wb1, wb2, phi, theta, psi, fold, phid, thetad, psi
             sinb = 0.0
         beta = math.atan2(-ez, ex)
         alpha = theta - beta
-        # wrap to (-pi, pi] like numpy's mod(alpha + pi, 2 pi) - pi
-        alpha = (alpha + math.pi) % TWO_PI - math.pi
+        # wrap to [-pi, pi) as numpy's mod(alpha + pi, 2 pi) - pi does (a branch, not fmod:
+        # |alpha| < 3 pi here, since |theta| and |beta| are at most pi)
+        if alpha >= math.pi:
+            alpha -= TWO_PI
+        elif alpha < -math.pi:
+            alpha += TWO_PI
         cl = cl_off + cl_amp * math.sin(cl_fac * alpha + cl_ph)
         cd = cd_off - cd_amp * math.cos(cd_fac * alpha + cd_ph)
         # reversed flow (|alpha| > pi/2): cubic correction making C_L, C_D continuously
@@ -288,13 +296,36 @@ def rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, xdot):
 
 
 @_jit
-def _joints_at(tau, cpos, cvel, ct, xa, act, bw, rl, p, jpos, jrate, xadot):
-    """Joint angles/rates at time tau from the held command (pos + vel (tau - ct)), or the
-    actuator state xa driven by it (first-order lag with a rate limit). The extrapolated
-    command saturates at the joint limits p[P_LO:], p[P_HI:] (rate 0 there)."""
+def _joints_at(tau, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xa, act, bw, rl, p, jpos, jrate,
+               xadot):
+    """Joint angles/rates at time tau from the command segment, or the actuator state xa
+    driven by it (first-order lag with a rate limit).
+
+    hermite = 0: the held command extrapolated, pos + vel (tau - ct) (first order in the
+    command period; the hardware path, which has no later point). hermite = 1: the cubic
+    Hermite interpolant through (ct, cpos, cvel) and (ct1, cpos1, cvel1), exact for cubic
+    joint motion, position error O(T^4) and rate error O(T^3) in the command period T.
+    The command saturates at the joint limits p[P_LO:], p[P_HI:] (rate 0 there)."""
+    herm = hermite != 0 and ct1 > ct
+    if herm:
+        dt = ct1 - ct
+        s = (tau - ct) / dt
+        s2 = s * s
+        s3 = s2 * s
+        h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+        h10 = (s3 - 2.0 * s2 + s) * dt
+        h01 = 3.0 * s2 - 2.0 * s3
+        h11 = (s3 - s2) * dt
+        d00 = (6.0 * s2 - 6.0 * s) / dt
+        d10 = 3.0 * s2 - 4.0 * s + 1.0
+        d11 = 3.0 * s2 - 2.0 * s
     for k in range(8):
-        cmd = cpos[k] + cvel[k] * (tau - ct)
-        crate = cvel[k]
+        if herm:
+            cmd = h00 * cpos[k] + h10 * cvel[k] + h01 * cpos1[k] + h11 * cvel1[k]
+            crate = d00 * (cpos[k] - cpos1[k]) + d10 * cvel[k] + d11 * cvel1[k]
+        else:
+            cmd = cpos[k] + cvel[k] * (tau - ct)
+            crate = cvel[k]
         lo = p[P_LO + k]
         hi = p[P_HI + k]
         if cmd < lo:
@@ -319,44 +350,51 @@ def _joints_at(tau, cpos, cvel, ct, xa, act, bw, rl, p, jpos, jrate, xadot):
 
 
 @_jit
-def rk4_step(x, xa, t, h, cpos, cvel, ct, act, bw, rl, p, r, c, dr, outer, dist, wrench, xn, xan):
-    """One classical RK4 step of (body state x (13,), actuator state xa (8,)) over [t, t+h].
+def rk4_step(x, xa, t, h, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, act, bw, rl, p, r, c, dr,
+             outer, dist, wrench, xn, xan, ws):
+    """One classical RK4 step of (body state x (13,), actuator state xa (8,)) over [t, t+h],
+    the joints from the command segment (see _joints_at).
 
     Writes xn, xan (quaternion renormalized) and the wrench at the step start into wrench.
+    ws: a (RK4_WORK_ROWS, 18) scratch array (no allocation per step).
     """
-    jpos = np.empty(8)
-    jrate = np.empty(8)
-    k1 = np.empty(13)
-    k2 = np.empty(13)
-    k3 = np.empty(13)
-    k4 = np.empty(13)
-    a1 = np.empty(8)
-    a2 = np.empty(8)
-    a3 = np.empty(8)
-    a4 = np.empty(8)
-    xt = np.empty(13)
-    xat = np.empty(8)
-    wtmp = np.empty(18)
-    _joints_at(t, cpos, cvel, ct, xa, act, bw, rl, p, jpos, jrate, a1)
+    jpos = ws[0, :8]
+    jrate = ws[1, :8]
+    k1 = ws[2, :13]
+    k2 = ws[3, :13]
+    k3 = ws[4, :13]
+    k4 = ws[5, :13]
+    a1 = ws[6, :8]
+    a2 = ws[7, :8]
+    a3 = ws[8, :8]
+    a4 = ws[9, :8]
+    xt = ws[10, :13]
+    xat = ws[11, :8]
+    wtmp = ws[12, :18]
+    _joints_at(t, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xa, act, bw, rl, p,
+               jpos, jrate, a1)
     rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, k1)
     hh = 0.5 * h
     for i in range(13):
         xt[i] = x[i] + hh * k1[i]
     for i in range(8):
         xat[i] = xa[i] + hh * a1[i]
-    _joints_at(t + hh, cpos, cvel, ct, xat, act, bw, rl, p, jpos, jrate, a2)
+    _joints_at(t + hh, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xat, act, bw, rl, p,
+               jpos, jrate, a2)
     rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k2)
     for i in range(13):
         xt[i] = x[i] + hh * k2[i]
     for i in range(8):
         xat[i] = xa[i] + hh * a2[i]
-    _joints_at(t + hh, cpos, cvel, ct, xat, act, bw, rl, p, jpos, jrate, a3)
+    _joints_at(t + hh, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xat, act, bw, rl, p,
+               jpos, jrate, a3)
     rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k3)
     for i in range(13):
         xt[i] = x[i] + h * k3[i]
     for i in range(8):
         xat[i] = xa[i] + h * a3[i]
-    _joints_at(t + h, cpos, cvel, ct, xat, act, bw, rl, p, jpos, jrate, a4)
+    _joints_at(t + h, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xat, act, bw, rl, p,
+               jpos, jrate, a4)
     rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k4)
     h6 = h / 6.0
     for i in range(13):
@@ -395,10 +433,11 @@ def run_held(x, xa, k0, h, nsteps, cpos, cvel, ct, act, bw, rl, p, r, c, dr, out
     """
     xn = np.empty(13)
     xan = np.empty(8)
+    ws = np.empty((RK4_WORK_ROWS, 18))
     for s in range(nsteps):
         t = (k0 + s) * h
-        rk4_step(x, xa, t, h, cpos, cvel, ct, act, bw, rl, p, r, c, dr, outer, dist, wrench,
-                 xn, xan)
+        rk4_step(x, xa, t, h, ct, cpos, cvel, ct, cpos, cvel, 0, act, bw, rl, p, r, c, dr, outer,
+                 dist, wrench, xn, xan, ws)
         st = check_state(xn, lim)
         if st != ST_OK:
             return s, st
@@ -410,14 +449,17 @@ def run_held(x, xa, k0, h, nsteps, cpos, cvel, ct, act, bw, rl, p, r, c, dr, out
 
 
 @_jit
-def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, act, bw, rl, p, r, c, dr, outer,
-                 dist, lim, record_every, traj, wrench):
-    """Advance nsteps following a command table: at step start t = (k0+s) h the latest row with
-    cmd_t <= t (+1e-9 h) applies (rows sorted by time). Every record_every steps the state is
-    written to traj[j] (row 0: the initial state). Returns (steps done, status, rows written).
+def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, hermite, act, bw, rl, p, r, c,
+                 dr, outer, dist, lim, record_every, traj, wrench):
+    """Advance nsteps following a command table: at step start t = (k0+s) h the latest row j
+    with cmd_t <= t (+1e-9 h) applies (rows sorted by time): held and extrapolated
+    (hermite = 0), or Hermite-interpolated towards row j + 1 (hermite = 1; the last row is
+    extrapolated). Every record_every steps the state is written to traj[j] (row 0: the
+    initial state). Returns (steps done, status, rows written).
     """
     xn = np.empty(13)
     xan = np.empty(8)
+    ws = np.empty((RK4_WORK_ROWS, 18))
     m = cmd_t.shape[0]
     j = 0
     nrec = 0
@@ -429,8 +471,10 @@ def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, act, bw, rl, p, 
         t = (k0 + s) * h
         while j + 1 < m and cmd_t[j + 1] <= t + 1e-9 * h:
             j += 1
-        rk4_step(x, xa, t, h, cmd_pos[j], cmd_vel[j], cmd_t[j], act, bw, rl, p, r, c, dr,
-                 outer, dist, wrench, xn, xan)
+        j1 = j + 1 if j + 1 < m else j
+        rk4_step(x, xa, t, h, cmd_t[j], cmd_pos[j], cmd_vel[j], cmd_t[j1], cmd_pos[j1],
+                 cmd_vel[j1], hermite, act, bw, rl, p, r, c, dr, outer, dist, wrench, xn, xan,
+                 ws)
         st = check_state(xn, lim)
         if st != ST_OK:
             return s, st, nrec

@@ -42,7 +42,8 @@ P_ROT, P_AERO, P_TWO, P_R1 = 18, 19, 20, 21
 P_MASS, P_G, P_I, P_IINV = 22, 23, 24, 33
 P_HOLD = 42  # 1.0: attitude held (omega and q frozen), forces only
 P_LO, P_HI = 43, 51  # joint angle limits (8 each) applied to the extrapolated command
-P_LEN = 59
+P_CUB = 59  # 8 entries: the reversed-flow cubics of Eq. (6) (_kernels.reversed_flow_cubics)
+P_LEN = 67
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,8 @@ class ModelData:
         lo, hi = (np.full(8, -1e3), np.full(8, 1e3)) if joint_limits is None else joint_limits
         p[P_LO:P_LO + 8] = lo
         p[P_HI:P_HI + 8] = hi
+        from ._kernels import reversed_flow_cubics
+        p[P_CUB:P_CUB + 8] = reversed_flow_cubics(p[P_DK:P_DK + 8].copy())
         r, c, dr = w.element_geometry()
         outer = ((r > w.fold_joint_radius_m) & w.two_segment).astype(float)
         for arr in (p, r, c, dr, outer):

@@ -307,15 +307,23 @@ class Simulator:
             return self._terminate(st)
         return None
 
-    def run_schedule(self, cmd_t, cmd_pos, cmd_vel, n_steps: int, record_every: int = 0):
-        """Integrate n_steps following a command table (fast sweeps, open-loop runs).
+    def run_schedule(self, cmd_t, cmd_pos, cmd_vel, n_steps: int, record_every: int = 0,
+                     interpolation: str = 'hold'):
+        """Integrate n_steps following a command table (the closed loop, sweeps, open loop).
 
         cmd_t (m,) stamps [s] ascending; cmd_pos, cmd_vel (m, 6|8). At each step start t
-        the latest row stamped <= t applies (extrapolated by its velocity), exactly as
-        repeated :meth:`step` calls with those commands would. Rows beyond the limits are
+        the latest row j stamped <= t applies. interpolation 'hold': row j extrapolated by
+        its velocity, exactly as repeated :meth:`step` calls with those commands would
+        (first order in the command period). 'hermite': the cubic Hermite interpolant
+        through rows j and j + 1, evaluated at every RK4 stage (the last row is
+        extrapolated), so a table sampled from a smooth joint motion drives the vehicle to
+        O(T^3) in the command period T (docs/architecture.md). Rows beyond the limits are
         clamped. Returns (traj, event): traj (rows, 13) holds the state every record_every
         steps starting with the initial one (empty if record_every = 0).
         """
+        if interpolation not in ('hold', 'hermite'):
+            raise ValueError(f"interpolation = {interpolation!r}; accepted: 'hold', 'hermite'")
+        hermite = interpolation == 'hermite'
         if self.event is not None:
             raise SimulationTerminated(self.event)
         cmd_t = np.ascontiguousarray(cmd_t, dtype=float).reshape(-1)
@@ -339,7 +347,8 @@ class Simulator:
         traj = np.zeros((rows, STATE_SIZE))
         if self.backend == 'compiled':
             done, st, nrec = K.run_schedule(self._x, self._xa, self._k, self.h, int(n_steps),
-                                            cmd_t, cpc, cv, self._act, self._bw, self._rl,
+                                            cmd_t, cpc, cv, int(hermite), self._act, self._bw,
+                                            self._rl,
                                             *self._m, self._dist, self._lim, int(record_every),
                                             traj, self._wrench)
         else:
@@ -353,7 +362,9 @@ class Simulator:
                 while j + 1 < len(cmd_t) and cmd_t[j + 1] <= t + 1e-9 * self.h:
                     j += 1
                 self._cpos[:], self._cvel[:], self._ct = cpc[j], cv[j], cmd_t[j]
-                d, st = self._advance_numpy(1, self._k + done)
+                j1 = min(j + 1, len(cmd_t) - 1)
+                seg = (cmd_t[j1], cpc[j1], cv[j1]) if hermite and j1 > j else None
+                d, st = self._advance_numpy(1, self._k + done, seg)
                 if st != K.ST_OK:
                     break
                 done += 1
@@ -415,8 +426,25 @@ class Simulator:
               np.ascontiguousarray(jrate, dtype=float), *self._m, self._dist, np.empty(18), xd)
         return xd
 
-    def _advance_numpy(self, n_steps: int, k0: int):
-        """Pure-numpy RK4 with the held command from step k0 (reference path).
+    def _command_at(self, tau, seg=None):
+        """The commanded joint angles and rates (8,) at tau, before saturation: the held
+        command extrapolated, or (seg = (t1, pos1, vel1)) the cubic Hermite interpolant
+        from it to seg (the reference of _kernels._joints_at)."""
+        if seg is None or not seg[0] > self._ct:
+            return self._cpos + self._cvel * (tau - self._ct), self._cvel
+        t1, p1, v1 = seg
+        dt = t1 - self._ct
+        s = (tau - self._ct) / dt
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, (s**3 - 2 * s**2 + s) * dt
+        h01, h11 = 3 * s**2 - 2 * s**3, (s**3 - s**2) * dt
+        pos = h00 * self._cpos + h10 * self._cvel + h01 * p1 + h11 * v1
+        vel = ((6 * s**2 - 6 * s) / dt * (self._cpos - p1) + (3 * s**2 - 4 * s + 1) * self._cvel
+               + (3 * s**2 - 2 * s) * v1)
+        return pos, vel
+
+    def _advance_numpy(self, n_steps: int, k0: int, seg=None):
+        """Pure-numpy RK4 with the held command from step k0 (reference path); seg: the
+        next command point for Hermite interpolation (see _command_at).
         Returns (steps done, status); does not change self._k."""
         h = self.h
         for s in range(n_steps):
@@ -424,8 +452,7 @@ class Simulator:
             x, xa = self._x, self._xa
 
             def jts(tau, xa_):
-                cmd, crate = self._saturate(self._cpos + self._cvel * (tau - self._ct),
-                                            self._cvel)
+                cmd, crate = self._saturate(*self._command_at(tau, seg))
                 if self._act:
                     rate = np.clip(self._bw * (cmd - xa_), -self._rl, self._rl)
                     return xa_, rate, rate

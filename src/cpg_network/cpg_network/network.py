@@ -57,6 +57,7 @@ from typing import Mapping
 
 import numpy as np
 
+from . import _kernels as K
 from .graph import CpgGraph, check_offsets, configuration_a, graph_from_mapping, \
     graph_to_mapping, wrap_angle
 from .hopf import split_cycle_sigma, validate_split_cycle
@@ -348,7 +349,10 @@ class CpgNetwork:
                  patterns: Mapping[str, Pattern] | None = None, state=None,
                  rng: np.random.Generator | None = None, t: float = 0.0,
                  split_cycle_switching: str = 'common',
-                 rest_radius_fraction: float = REST_RADIUS_FRACTION):
+                 rest_radius_fraction: float = REST_RADIUS_FRACTION, backend: str = 'compiled'):
+        if backend not in ('compiled', 'numpy'):
+            raise ValueError(f"backend = {backend!r}; accepted: 'compiled', 'numpy'")
+        self.backend = backend
         if split_cycle_switching not in ('common', 'own'):
             raise ValueError(f'split_cycle_switching = {split_cycle_switching!r}; accepted: '
                              "'common', 'own'")
@@ -381,6 +385,8 @@ class CpgNetwork:
                              f'{list(graph.joints)}')
         self.patterns = tuple(patterns.get(j, IdentityPattern()) for j in graph.joints)
         self._pattern_joints = [k for k, pt in enumerate(self.patterns) if not pt.identity]
+        # The compiled kernels cover identity patterns; a pattern layer runs the numpy path.
+        self._compiled = backend == 'compiled' and not self._pattern_joints
         if params is None:
             params = CpgParameters.defaults(graph)
         offs = params.validate_for(graph)
@@ -453,8 +459,9 @@ class CpgNetwork:
         if amplitudes:
             self._lam_inv_rho2 = self._lam / (rho * rho)
             self._ratio = rho[self._hear] / rho[self._heard]
-            self._kr = self._k * self._ratio
-        self._offsets = offs
+        self._kr = self._k * self._ratio
+        self._offsets = np.array(offs, dtype=float)
+        self._pot = np.asarray(ref, dtype=float).copy()
         c, s = np.cos(offs), np.sin(offs)
         self._cos, self._sin = c, s
         kr = self._kr
@@ -467,6 +474,7 @@ class CpgNetwork:
         self._a0[self._blk_rows, self._blk_cols] = blk.ravel()
         self._a_matrix = None
         self._mode_matrices = {}
+        self._a0_stale = False
         # The common switching function of Eq. (3) (the 'own' ones, v_i, never change).
         if self.split_cycle_switching == 'common':
             sw = np.zeros((1, 2 * n))
@@ -489,6 +497,7 @@ class CpgNetwork:
         a0 = np.zeros((2 * n, 2 * n))
         m = np.bincount(self._hear, minlength=n).astype(float)
         diag = self._lam * self._sigma - k * m
+        self._diag = diag
         a0[np.arange(2 * n), np.arange(2 * n)] = np.repeat(diag, 2)
         self._a0 = a0
         self._rot_rows = np.arange(n) * 2
@@ -523,7 +532,7 @@ class CpgNetwork:
                              dtype=float)
             turn = rel - rel.mean()
             grow = self._rho - rho_old
-            self._rho = rho_old
+            self._rho = rho_old.copy()       # a ramp moves the amplitudes in force in place
             if np.any(turn != 0.0) or np.any(grow != 0.0):
                 T = p.synchronized_ramp_s
                 self._phi_target, self._rho_target = self._phi + turn, rho_old + grow
@@ -573,6 +582,12 @@ class CpgNetwork:
 
     def _matrix(self, upper: np.ndarray) -> np.ndarray:
         """The linear part of the right-hand side for the half-cycles `upper`."""
+        if self._a0_stale:
+            # A compiled ramp moved the coupling blocks: put them into the dense matrix.
+            self._a0[self._blk_rows, self._blk_cols] = self._blk_values.ravel()
+            self._a_matrix = None
+            self._mode_matrices = {}
+            self._a0_stale = False
         if self._delta == 0.0:
             if self._a_matrix is None:
                 self._a_matrix = self._with_rotation(np.full(self._n, self._omega))
@@ -617,8 +632,18 @@ class CpgNetwork:
         """Integrate [t, t + h] with the current parameters (RK4, switching located)."""
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f'step h = {h!r}: must be finite and > 0')
-        x_old, upper_old = self._x, self._upper
         self._on_first_parameters = False
+        if self._compiled:
+            status = K.cpg_step(h, *self._kernel_state(), np.empty(self._n), np.empty(2 * self._n),
+                                np.empty(2 * self._n), np.empty((7, 2 * self._n)))
+            self._after_kernel()
+            if status != K.OK:
+                raise FloatingPointError(
+                    f'CPG state not finite after a step of {h} s at t = {self.t}: step too '
+                    f'large for these parameters (see check_step_size)?')
+            self.t += h
+            return
+        x_old, upper_old = self._x, self._upper
         if self._delta == 0.0:
             self._x = self._rk4(self._x, h, self._matrix(self._upper))
         else:
@@ -721,6 +746,13 @@ class CpgNetwork:
 
         Velocities are exact time derivatives of the positions along the ODE.
         """
+        if self._compiled:
+            n = self._n
+            pos, vel = np.empty(n), np.empty(n)
+            st = self._kernel_state()
+            K.cpg_outputs(st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7], st[8], st[9],
+                          st[11], st[16], st[15], st[18], np.empty(n), np.empty(2 * n), pos, vel)
+            return pos, vel
         xd = self._rhs(self._x, self._matrix(self._upper))
         if self._sigma <= 0.0 and self.rest_radius_fraction > 0.0:
             self._rest_velocity(xd)
@@ -736,6 +768,64 @@ class CpgNetwork:
             osc[k], osc_dot[k] = apply_pattern(self.patterns[k], self._x[2 * k:2 * k + 2],
                                                xd[2 * k:2 * k + 2])
         return self._a + self._b + osc, osc_dot - self._lam * self._b
+
+    # -- compiled path -----------------------------------------------------------------
+    def _kernel_scalars(self) -> np.ndarray:
+        sc = np.empty(K.SC_LEN)
+        sc[K.SC_LAM], sc[K.SC_SIGMA], sc[K.SC_OMEGA] = self._lam, self._sigma, self._omega
+        sc[K.SC_DELTA], sc[K.SC_SIGMA_SC], sc[K.SC_K] = self._delta, self._sigma_sc, self._k
+        sc[K.SC_REST] = self.rest_radius_fraction
+        sc[K.SC_RAMP_LEFT] = self._ramp_left
+        sc[K.SC_COMMON] = 1.0 if self.split_cycle_switching == 'common' else 0.0
+        return sc
+
+    def _kernel_state(self) -> tuple:
+        """The arrays the kernels read and update in place (layout: _kernels module doc)."""
+        self._sc = self._kernel_scalars()
+        return (self._x, self._upper, self._b, self._a, self._sc, self._diag,
+                self._lam_inv_rho2, self._blk_values, self._hear, self._heard, self._switch,
+                self._owner, self._pot, self._phi, self._phi_target, self._phi_rate, self._rho,
+                self._rho_target, self._rho_rate, self._ratio, self._cos, self._sin,
+                self._offsets)
+
+    def _after_kernel(self) -> None:
+        """Take back what a kernel call changed that lives as Python state."""
+        if self._ramp_left > 0.0:
+            # the ramp moved the blocks in place; the dense matrix is rebuilt when needed
+            self._ramp_left = float(self._sc[K.SC_RAMP_LEFT])
+            self._a0_stale = True
+
+    def run(self, n_steps: int, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """n_steps steps of h, with the commands along the way: positions and velocities
+        (n_steps + 1, N) at t, t + h, ..., t + n_steps h, the last row the end of the period
+        under the parameters in force over it (its left limit: the next `set_parameters`
+        may change the velocity there, never the position). With the compiled backend this
+        is one call; the result is the same as `outputs()` and `step(h)` in turn.
+
+        Raises FloatingPointError as `step` does (the state at the last finite step)."""
+        n_steps = int(n_steps)
+        if not (h > 0.0 and math.isfinite(h)) or n_steps < 0:
+            raise ValueError(f'run: n_steps = {n_steps}, h = {h!r}: need n_steps >= 0 and a '
+                             'finite h > 0')
+        pos = np.empty((n_steps + 1, self._n))
+        vel = np.empty((n_steps + 1, self._n))
+        if not self._compiled:
+            for i in range(n_steps):
+                pos[i], vel[i] = self.outputs()
+                self.step(h)
+            pos[n_steps], vel[n_steps] = self.outputs()
+            return pos, vel
+        if n_steps > 0:
+            self._on_first_parameters = False
+        done, status = K.cpg_run(n_steps, h, *self._kernel_state(), pos, vel)
+        self._after_kernel()
+        for _ in range(done):
+            self.t += h             # as `step` adds it, so that both give the same times
+        if status != K.OK:
+            raise FloatingPointError(
+                f'CPG state not finite after a step of {h} s at t = {self.t}: step too large '
+                f'for these parameters (see check_step_size)?')
+        return pos, vel
 
     def sync_errors(self) -> np.ndarray:
         """Per edge of `graph.edges`: first element of x_i - (rho_i/rho_j) R(Delta_ij) x_j [rad].
@@ -765,7 +855,8 @@ class CpgNetwork:
         # The ramp's state, and what a ramp updates in place (the coupling blocks of a0, the
         # block buffer).
         for name in ('_phi', '_phi_target', '_phi_rate', '_rho', '_rho_target', '_rho_rate',
-                     '_a0', '_blk_values'):
+                     '_a0', '_blk_values', '_lam_inv_rho2', '_ratio', '_cos', '_sin',
+                     '_offsets', '_pot', '_switch'):
             setattr(other, name, getattr(self, name).copy())
         other._mode_matrices = dict(self._mode_matrices)
         return other
