@@ -65,9 +65,21 @@ def command_to_cpg_parameters(command: CpgCommand, base: CpgParameters) -> CpgPa
 
 @dataclass
 class LoopOptions:
+    """control_period_s: the controller's period; cpg_step_s: the CPG's RK4 step (a multiple
+    of the simulator's); command_interpolation: how the simulator follows the CPG's points
+    between them, 'hermite' (cubic, through each period's points including its end: the
+    lockstep JointTrajectory path) or 'hold' (each point extrapolated by its rate: the
+    per-step JointState path, first order in the CPG step)."""
+
     control_period_s: float = 0.01
     cpg_step_s: float = 0.001
     record_joints: bool = True
+    command_interpolation: str = 'hold'
+
+    def __post_init__(self):
+        if self.command_interpolation not in ('hermite', 'hold'):
+            raise ValueError(f'command_interpolation = {self.command_interpolation!r}; '
+                             "accepted: 'hermite', 'hold'")
 
 
 class ClosedLoop:
@@ -138,24 +150,24 @@ class ClosedLoop:
         # at the tick, with the parameters that take effect there.
         self.sync_at_tick = (self.cpg.t, self.cpg.sync_errors())
         n = self._cpg_per_tick
-        cmd_t = np.empty(n)
-        pos = np.empty((n, len(self._to_sim)))
-        vel = np.empty((n, len(self._to_sim)))
+        # The period's points, its end included (the left limit under these parameters).
+        p, v = self.cpg.run(n, o.cpg_step_s)
+        pos, vel = p[:, self._to_sim], v[:, self._to_sim]
         # Stamps from step counts, as the simulator computes its own time (k h): an
         # accumulated CPG time drifts (1e-12 s by 8 s), past the simulator's stamp
         # tolerance, and would shift every command by a step (the nodes stamp in ns).
         k0 = self.tick * n * self._sim_per_cpg
-        for i in range(n):
-            p, v = self.cpg.outputs()
-            cmd_t[i] = (k0 + i * self._sim_per_cpg) * self.sim.h
-            pos[i] = p[self._to_sim]
-            vel[i] = v[self._to_sim]
-            self.cpg.step(o.cpg_step_s)
-        _, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg)
+        cmd_t = (k0 + np.arange(n + 1) * self._sim_per_cpg) * self.sim.h
+        if o.command_interpolation == 'hermite':
+            _, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg,
+                                             interpolation='hermite')
+        else:
+            _, event = self.sim.run_schedule(cmd_t[:n], pos[:n], vel[:n],
+                                             n * self._sim_per_cpg)
         self.tick += 1
         if event is not None:
             self.event = event
-        return cmd_t, pos, vel
+        return cmd_t[:n], pos[:n], vel[:n]
 
     def run(self, duration_s: float | None = None, progress=None) -> FlightLog:
         """Fly for duration_s (default: the scenario's) and return the FlightLog."""

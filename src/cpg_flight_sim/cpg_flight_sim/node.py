@@ -23,6 +23,13 @@ Topics (relative names):
   All reliable depth 100 (so best-effort and reliable subscribers both match).
 * pub ``/clock`` (rosgraph_msgs/Clock, best-effort depth 1 as rclpy's TimeSource
   subscribes), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
+* sub ``joint_trajectory`` (trajectory_msgs/JointTrajectory), lockstep only: a stretch of
+  command points (stamp plus each point's time_from_start, positions and velocities, the
+  same joints), followed by cubic Hermite interpolation between its points at every RK4
+  stage (second order and better in the command period, where holding a JointState is
+  first order). It lets the simulator integrate up to its last point. In realtime pacing
+  a trajectory is refused (counted as ``trajectory_not_lockstep``): hardware gets
+  per-step ``joint_commands``.
 * service ``~/reset`` (std_srvs/Trigger): back to the initial state at t = 0;
   ``~/reset_timing`` (std_srvs/Trigger): restart the realtime timing statistics.
 
@@ -80,6 +87,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from . import frames
 from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
@@ -103,7 +111,10 @@ _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 # Why a joint command is refused whole (each a counter on /diagnostics; their sum is
 # rejected_total).
 REJECT_REASONS = ('missing_name', 'unknown_name', 'duplicate_name', 'length_mismatch',
-                  'non_finite', 'stamp_backwards', 'stamp_ahead')
+                  'non_finite', 'stamp_backwards', 'stamp_ahead', 'trajectory_not_lockstep',
+                  'trajectory_times')
+TRAJECTORY_TOPIC = 'joint_trajectory'
+MAX_TRAJECTORY_POINTS = 10000
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -145,10 +156,30 @@ def ros_to_state(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
 
 
 class _Command:
-    __slots__ = ('stamp_ns', 'pos', 'vel')
+    """A JointState command: held from stamp_ns; lets the simulator integrate the step
+    that starts at cover_ns = stamp_ns."""
+
+    __slots__ = ('stamp_ns', 'pos', 'vel', 'cover_ns')
 
     def __init__(self, stamp_ns, pos, vel):
         self.stamp_ns = stamp_ns
+        self.pos = pos
+        self.vel = vel
+        self.cover_ns = stamp_ns
+
+
+class _Trajectory:
+    """A JointTrajectory's points: times_s (m,) as the simulator counts time, pos, vel
+    (m, 8); it covers the steps that start from stamp_ns up to cover_ns (its last point's
+    time less one step)."""
+
+    __slots__ = ('stamp_ns', 'end_ns', 'cover_ns', 'times_s', 'pos', 'vel')
+
+    def __init__(self, stamp_ns, end_ns, h_ns, times_s, pos, vel):
+        self.stamp_ns = stamp_ns
+        self.end_ns = end_ns
+        self.cover_ns = end_ns - h_ns
+        self.times_s = times_s
         self.pos = pos
         self.vel = vel
 
@@ -190,6 +221,8 @@ class FlightSimNode(Node):
         self.published_counts = count_publications(self)
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                              reliable_cmd)
+        self._sub_traj = self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,
+                                                  self._on_trajectory, reliable_cmd)
         self._start_gate = self._parse_required_subscribers(
             self.get_parameter('required_subscribers').value)
         self._gate_since = time.monotonic()
@@ -510,8 +543,24 @@ class FlightSimNode(Node):
             if self.pacing == 'lockstep':
                 self._pump_lockstep()
 
-    def _parse(self, msg: JointState) -> Optional[_Command]:
-        names = list(msg.name)
+    def _on_trajectory(self, msg: JointTrajectory):
+        if self.pacing != 'lockstep':
+            self._counts['trajectory_not_lockstep'] += 1
+            return
+        traj = self._parse_trajectory(msg)
+        if traj is None:
+            return
+        self._counts['accepted'] += 1
+        self._last_cmd_wall = time.monotonic()
+        if self._cmds and self._cmds[-1].stamp_ns == traj.stamp_ns:
+            self._cmds[-1] = traj                 # same stamp: the newer one wins
+        else:
+            self._cmds.append(traj)
+        self._pump_lockstep()
+
+    def _joint_index(self, names) -> Optional[list]:
+        """Indices of a message's joint names in the simulator's order, or None (the
+        reason counted)."""
         n = len(names)
         if len(set(names)) != n:
             self._counts['duplicate_name'] += 1
@@ -523,12 +572,69 @@ class FlightSimNode(Node):
         if n != len(self._names):
             self._counts['missing_name'] += 1
             return None
+        return [self._index[x] for x in names]
+
+    def _stamp_ok(self, stamp: int) -> bool:
+        """Not stamped before the newest accepted command, nor further ahead than the lead
+        (see _parse); the reason counted."""
+        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
+            self._counts['stamp_backwards'] += 1
+            return False
+        ref = self._sim.k * self._h_ns
+        if self._last_stamp_ns is not None:
+            ref = max(ref, self._last_stamp_ns)
+        if stamp > ref + self._max_lead_ns:
+            self._counts['stamp_ahead'] += 1
+            return False
+        return True
+
+    def _parse_trajectory(self, msg: JointTrajectory) -> Optional[_Trajectory]:
+        idx = self._joint_index(list(msg.joint_names))
+        if idx is None:
+            return None
+        n = len(idx)
+        m = len(msg.points)
+        if not 2 <= m <= MAX_TRAJECTORY_POINTS:
+            self._counts['length_mismatch'] += 1
+            return None
+        pos = np.zeros((m, 8))
+        vel = np.zeros((m, 8))
+        offsets = np.empty(m, dtype=np.int64)
+        for i, pt in enumerate(msg.points):
+            if len(pt.positions) != n or len(pt.velocities) != n:
+                self._counts['length_mismatch'] += 1
+                return None
+            pos[i, idx] = pt.positions
+            vel[i, idx] = pt.velocities
+            offsets[i] = pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+            self._counts['non_finite'] += 1
+            return None
+        if offsets[0] != 0 or np.any(np.diff(offsets) <= 0):
+            self._counts['trajectory_times'] += 1
+            return None
+        stamp = stamp_to_ns(msg.header.stamp)
+        if not self._stamp_ok(stamp):
+            return None
+        clamped = np.clip(pos, self._lo, self._hi)
+        nc = int(np.count_nonzero(clamped != pos))
+        if nc:
+            self._counts['clamped_angles'] += nc
+        self._last_stamp_ns = stamp
+        times = np.array([self._stamp_s(int(stamp + o)) for o in offsets])
+        return _Trajectory(stamp, int(stamp + offsets[-1]), self._h_ns, times, clamped, vel)
+
+    def _parse(self, msg: JointState) -> Optional[_Command]:
+        names = list(msg.name)
+        idx = self._joint_index(names)
+        if idx is None:
+            return None
+        n = len(names)
         if len(msg.position) != n or len(msg.velocity) not in (0, n):
             self._counts['length_mismatch'] += 1
             return None
         pos = np.zeros(8)
         vel = np.zeros(8)
-        idx = [self._index[x] for x in names]
         p = np.asarray(msg.position, dtype=float)
         v = np.asarray(msg.velocity, dtype=float) if len(msg.velocity) else np.zeros(n)
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
@@ -642,7 +748,7 @@ class FlightSimNode(Node):
             cmds = self._cmds
             while len(cmds) > 1 and cmds[1].stamp_ns <= t_ns:
                 cmds.popleft()
-            if not cmds or cmds[-1].stamp_ns < t_ns:
+            if not cmds or cmds[-1].cover_ns < t_ns:
                 if not force_continue:
                     if self._wait_since is None:
                         self._wait_since = time.monotonic()
@@ -655,13 +761,19 @@ class FlightSimNode(Node):
                 cur = cmds[0] if cmds[0].stamp_ns <= t_ns else None
                 nxt = (cmds[1].stamp_ns if len(cmds) > 1 else
                        (cmds[0].stamp_ns if cur is None else None))
-                last = cmds[-1].stamp_ns
+                last = cmds[-1].cover_ns
                 n = min(budget, self._steps_to_next_publish(k), (last - t_ns) // self._h_ns + 1)
                 if nxt is not None:
                     n = min(n, -(-(nxt - t_ns) // self._h_ns))
                 n = max(1, int(n))
-            self._apply(cur)
-            ev = sim.advance(n)
+            if isinstance(cur, _Trajectory):
+                # Interpolated between its points (the last one extrapolated beyond it).
+                _, ev = sim.run_schedule(cur.times_s, cur.pos, cur.vel, n,
+                                         interpolation='hermite')
+                self._applied = cur
+            else:
+                self._apply(cur)
+                ev = sim.advance(n)
             budget -= n
             if ev is not None:
                 self._on_event()

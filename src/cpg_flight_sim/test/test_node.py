@@ -20,6 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 from cpg_flight_sim.node import FlightSimNode, ns_to_stamp, ros_to_state  # noqa: E402
 from cpg_flight_sim.params import JOINT_NAMES, load_vehicle_config  # noqa: E402
@@ -147,6 +148,54 @@ def test_lockstep_reproduces_the_in_process_simulation(harness, every):
     assert h.spin(1.0, lambda: h.tips and h.wrench and h.clock)
     assert len(h.tips[-1].poses) == 2 and h.tips[-1].header.frame_id == 'base_link'
     assert h.odom[-1].header.frame_id == 'odom' and h.odom[-1].child_frame_id == 'base_link'
+
+
+def trajectory_msg(stamp_ns, points, h_ns=1_000_000, names=JOINT_NAMES):
+    m = JointTrajectory()
+    m.header.stamp = ns_to_stamp(stamp_ns)
+    m.joint_names = list(names)
+    for i, (p, v) in enumerate(points):
+        pt = JointTrajectoryPoint()
+        pt.positions = [float(x) for x in p]
+        pt.velocities = [float(x) for x in v]
+        pt.time_from_start.nanosec = i * h_ns
+        m.points.append(pt)
+    return m
+
+
+def test_lockstep_trajectories_are_interpolated_as_in_process(harness):
+    """A control period's points per JointTrajectory (ends included), Hermite-interpolated:
+    the node's flight is the in-process run_schedule(interpolation='hermite') bit for bit
+    (the same arithmetic), and not the held-command flight."""
+    h = harness()
+    h.probe.pub_traj = h.probe.create_publisher(JointTrajectory, 'joint_trajectory', RELIABLE)
+    assert h.spin(5.0, lambda: h.probe.pub_traj.get_subscription_count() > 0
+                  and h.node._pub_odom.get_subscription_count() > 0)
+    periods, n = 30, 10
+    for c in range(periods):
+        k0 = c * n
+        pts = [flap((k0 + i) * 1e-3) for i in range(n + 1)]
+        h.probe.pub_traj.publish(trajectory_msg(k0 * 1_000_000, pts))
+    n_end = periods * n
+    assert h.spin(20.0, lambda: any(m.header.stamp.nanosec == n_end * 1_000_000
+                                    for m in h.odom))
+    sim = Simulator(load_vehicle_config())
+    held = Simulator(load_vehicle_config())
+    for c in range(periods):
+        k0 = c * n
+        t = np.array([(k0 + i) * sim.h for i in range(n + 1)])
+        pv = [flap(x) for x in t]
+        pos, vel = np.array([p for p, _ in pv]), np.array([v for _, v in pv])
+        sim.run_schedule(t, pos, vel, n, interpolation='hermite')
+        held.run_schedule(t[:n], pos[:n], vel[:n], n)
+    got = {(m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec) // 1_000_000: odom_state(m)
+           for m in h.odom}
+    x, r = got[n_end], sim.state
+    if np.dot(x[6:10], r[6:10]) < 0:
+        x[6:10] *= -1
+    assert np.max(np.abs(x - r) / (1.0 + np.abs(r))) < 1e-12
+    assert np.max(np.abs(held.state[3:6] - r[3:6])) > 1e-6    # the interpolation matters
+    assert h.node.counts()['accepted'] == periods
 
 
 def test_node_survives_malformed_joint_states(harness):

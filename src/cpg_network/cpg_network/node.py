@@ -11,6 +11,13 @@ Topics (relative names):
 * pub `joint_commands` (sensor_msgs/JointState, reliable, depth 1000): position [rad]
   and exact velocity [rad/s] of every joint (names as in docs/architecture.md), stamped
   with the time they apply from; one per CPG step, or every `publish_decimation`-th.
+* pub `joint_trajectory` (trajectory_msgs/JointTrajectory, reliable, depth 100), lockstep
+  with `lockstep_trajectory: true` instead of `joint_commands`: one message per
+  stretch the CPG runs (a control period): the points at t_c, t_c + h, ..., t_c + T_c
+  (stamp t_c, time_from_start i h) with positions and velocities, the last point the end of
+  the stretch under the parameters in force over it, so that the simulator interpolates
+  between points (cubic Hermite, second order and better in the command period,
+  docs/architecture.md). `publish_decimation` applies to `joint_commands` only.
 * pub `cpg_state` (cpg_interfaces/CpgState, reliable, depth 100): oscillator states and
   synchronization errors, every `state_decimation`-th step. Reliable so that any
   subscriber (best-effort or reliable) matches.
@@ -60,6 +67,7 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .graph import BUILTIN_GRAPHS
 from .network import (CpgParameters, NetworkConfig, SCALAR_NAMES, check_step_size, from_flat,
@@ -177,6 +185,10 @@ class CpgNetworkNode(Node):
         # -- run-time options ------------------------------------------------------------
         self.declare_parameter('publish_decimation', 1, _int_desc(
             'publish joint_commands every n-th CPG step', 1, 1000))
+        self.declare_parameter('lockstep_trajectory', False, ParameterDescriptor(
+            description='lockstep: publish each stretch as one joint_trajectory message '
+            '(points with positions and velocities, interpolated by the simulator) instead '
+            'of a joint_commands JointState per step', read_only=True))
         self.declare_parameter('state_decimation', 10, _int_desc(
             'publish cpg_state every n-th CPG step', 1, 100000))
         self.declare_parameter('wait_for_parameters', False, ParameterDescriptor(
@@ -238,6 +250,7 @@ class CpgNetworkNode(Node):
         self._state_decim = self.get_parameter('state_decimation').value
         self._wait_first = self.get_parameter('wait_for_parameters').value
         self._timeout_s = self.get_parameter('input_timeout_s').value
+        self._trajectory = pacing == 'lockstep' and self.get_parameter('lockstep_trajectory').value
 
         # -- time and lockstep state ---------------------------------------------------
         self._t_ns = None               # CPG time of the next output
@@ -264,6 +277,8 @@ class CpgNetworkNode(Node):
         # publisher into every executor wait (docs/faults.md).
         pub = functools.partial(self.create_publisher, event_callbacks=_NO_EVENTS)
         self._pub_cmd = pub(JointState, 'joint_commands', reliable)
+        self._pub_traj = pub(JointTrajectory, 'joint_trajectory',
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._pub_state = pub(CpgState, 'cpg_state',
                               QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
@@ -393,9 +408,48 @@ class CpgNetworkNode(Node):
         self._t_ns = t_ns + self._h_ns
         self._k += 1
 
-    def _publish_state(self, t_ns, pos, vel) -> None:
-        x = self.network.state
-        p = self.network.parameters
+    def _run_stretch(self, limit_ns: int) -> None:
+        """Lockstep with trajectories: run to limit_ns in stretches that end at the next
+        queued set and at the next cpg_state step, each one `network.run` call published
+        as one joint_trajectory (its end point included)."""
+        while self._t_ns < limit_ns:
+            self._apply_queued()
+            end_ns = limit_ns if not self._queue else min(limit_ns, self._queue[0][0])
+            n = max(1, -(-(end_ns - self._t_ns) // self._h_ns))
+            n = min(n, self._state_decim - self._k % self._state_decim)
+            t_ns = self._t_ns
+            state = None
+            if self._k % self._state_decim == 0:
+                state = (self.network.state, self.network.parameters,
+                         self.network.sync_errors(), self.network.offsets_in_force)
+            pos, vel = self.network.run(n, self._h)
+            msg = JointTrajectory()
+            msg.header.stamp = ns_to_stamp(t_ns)
+            msg.joint_names = self._joint_names
+            points = []
+            for i in range(n + 1):
+                pt = JointTrajectoryPoint()
+                pt.positions = pos[i].tolist()
+                pt.velocities = vel[i].tolist()
+                sec, nsec = divmod(i * self._h_ns, 1_000_000_000)
+                pt.time_from_start.sec = int(sec)
+                pt.time_from_start.nanosec = int(nsec)
+                points.append(pt)
+            msg.points = points
+            self._pub_traj.publish(msg)
+            self.stats['published_commands'] += 1
+            if state is not None:
+                self._publish_state(t_ns, pos[0], vel[0], state)
+            self._t_ns = t_ns + n * self._h_ns
+            self._k += n
+
+    def _publish_state(self, t_ns, pos, vel, state=None) -> None:
+        """cpg_state at t_ns; state: (x, parameters, sync errors, offsets in force) taken
+        at t_ns (default: the network's now)."""
+        if state is None:
+            state = (self.network.state, self.network.parameters,
+                     self.network.sync_errors(), self.network.offsets_in_force)
+        x, p, sync, offsets = state
         msg = CpgState()
         msg.header.stamp = ns_to_stamp(t_ns)
         msg.frequency_hz = p.frequency_hz
@@ -407,8 +461,8 @@ class CpgNetworkNode(Node):
         msg.velocity_rad_s = vel.tolist()
         msg.edge_leaders = self._edge_leaders
         msg.edge_followers = self._edge_followers
-        msg.sync_errors_rad = self.network.sync_errors().tolist()
-        msg.edge_offsets_rad = self.network.offsets_in_force.tolist()
+        msg.sync_errors_rad = sync.tolist()
+        msg.edge_offsets_rad = offsets.tolist()
         self._pub_state.publish(msg)
 
     def _apply_queued(self) -> None:
@@ -441,8 +495,11 @@ class CpgNetworkNode(Node):
         watch timer continues a long run, so that the executor stays responsive)."""
         if self._t_ns is None or self._horizon_ns is None:
             return
-        self._run_until(min(self._horizon_ns, self._t_ns + LOCKSTEP_CHUNK_STEPS * self._h_ns),
-                        skip=False)
+        limit = min(self._horizon_ns, self._t_ns + LOCKSTEP_CHUNK_STEPS * self._h_ns)
+        if self._trajectory:
+            self._run_stretch(limit)
+        else:
+            self._run_until(limit, skip=False)
         if self._t_ns >= self._horizon_ns \
                 and not self._timed_out and self._wait_started is None:
             self._wait_started = time.monotonic()
