@@ -6,8 +6,9 @@ consumes it); tests/ checks the two round-trip.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .controller import VehicleState
 
@@ -25,18 +26,32 @@ def flu_to_frd(v_flu) -> np.ndarray:
 
 
 def quat_enu_flu_to_ned_frd(q_xyzw) -> np.ndarray:
-    """Body(FLU)->world(ENU) quaternion to body(FRD)->world(NED), scalar-last."""
-    r_enu_flu = Rotation.from_quat(q_xyzw).as_matrix()
-    r_ned_frd = R_NED_ENU @ r_enu_flu @ R_FLU_FRD
-    return Rotation.from_matrix(r_ned_frd).as_quat()
+    """Body(FLU)->world(ENU) quaternion to body(FRD)->world(NED), scalar-last, w >= 0:
+    R_ned_frd = S R_enu_flu F as the quaternion product q_S (x) q (x) q_F in closed form,
+    q_S = (1, 1, 0, 0)/sqrt 2 and q_F = (1, 0, 0, 0) (the same arithmetic as the simulator's
+    inverse, so an odometry round trip is exact; tests/ checks both against the matrices)."""
+    x, y, z, w = (float(c) for c in q_xyzw)
+    a = math.sqrt(0.5) / math.sqrt(x * x + y * y + z * z + w * w)
+    q = np.array([a * (x + y), a * (x - y), a * (w - z), a * (w + z)])
+    return -q if q[3] < 0 else q
+
+
+def euler_zyx(q_xyzw) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) [rad], aerospace Z-Y-X, of a unit body->world quaternion: the
+    closed form of scipy's Rotation.as_euler('ZYX') away from pitch +-90 deg (a test
+    compares them), without its per-call cost at every control tick."""
+    qx, qy, qz, qw = (float(c) for c in q_xyzw)
+    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return roll, pitch, yaw
 
 
 def odometry_arrays_to_state(t: float, position_enu, q_enu_flu, velocity_flu,
                              rates_flu) -> VehicleState:
     """The controller's VehicleState from odometry numbers (pose in ENU, twist in FLU)."""
     q_ned_frd = quat_enu_flu_to_ned_frd(q_enu_flu)
-    # Z-Y-X (yaw, pitch, roll) Euler angles, reported as (roll, pitch, yaw).
-    yaw, pitch, roll = Rotation.from_quat(q_ned_frd).as_euler('ZYX')
+    roll, pitch, yaw = euler_zyx(q_ned_frd)
     return VehicleState(
         t=float(t),
         position_ned_m=enu_to_ned(position_enu),

@@ -309,3 +309,24 @@ def test_beat_settings_are_checked_and_read_from_lists():
     assert to_people(s)['beat_section_phase_deg'] == pytest.approx(90.0)
     with pytest.raises(ValueError, match='list of numbers'):
         to_internal({'beat_gain': 'fast'})
+
+
+def test_closed_form_frame_conversions_match_the_matrices_and_scipy():
+    """The closed forms (quaternion product, Z-Y-X angles) against S R F and scipy, over
+    random attitudes, and the simulator's inverse conversion round-trips exactly."""
+    from cpg_controller.ros_frames import euler_zyx
+    from cpg_flight_sim import frames
+    s_mat = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])
+    f_mat = np.diag([1.0, -1, -1])
+    rng = np.random.default_rng(4)
+    for q in Rotation.random(200, random_state=rng).as_quat():
+        q_ned = quat_enu_flu_to_ned_frd(q)
+        assert q_ned[3] >= 0.0
+        np.testing.assert_allclose(Rotation.from_quat(q_ned).as_matrix(),
+                                   s_mat @ Rotation.from_quat(q).as_matrix() @ f_mat,
+                                   atol=1e-14)
+        yaw, pitch, roll = Rotation.from_quat(q_ned).as_euler('ZYX')
+        if abs(pitch) < D(89.0):
+            np.testing.assert_allclose(euler_zyx(q_ned), (roll, pitch, yaw), atol=1e-12)
+        back = frames.quat_ned_frd_to_enu_flu(q_ned)
+        np.testing.assert_allclose(back, q if q[3] >= 0 else -q, atol=1e-15)

@@ -139,9 +139,7 @@ def mirror_axial(v) -> np.ndarray:
 _SWAP = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # NED<->ENU (involution)
 _FLIP = np.diag([1.0, -1.0, -1.0])  # FRD<->FLU (involution)
 # FLU<-FRD and ENU<-NED are proper rotations: FRD->FLU is Rot_x(pi); NED->ENU is
-# a rotation by pi about the axis (1, 1, 0)/sqrt(2).
-_Q_FRD_IN_FLU = Rotation.from_matrix(_FLIP)
-_Q_NED_IN_ENU = Rotation.from_matrix(_SWAP)
+# a rotation by pi about the axis (1, 1, 0)/sqrt(2) (quaternions in _swap_flip).
 
 
 def ned_to_enu(v) -> np.ndarray:
@@ -167,22 +165,31 @@ def flu_to_frd(v) -> np.ndarray:
     return frd_to_flu(v)
 
 
+def _swap_flip(q_xyzw) -> np.ndarray:
+    """q_S (x) q (x) q_F in closed form, sign fixed so that w >= 0: q_S = (1, 1, 0, 0)/sqrt 2
+    (pi about the NED/ENU diagonal), q_F = (1, 0, 0, 0) (pi about body x). Both are
+    involutions, so the same product converts either way. Closed form rather than scipy's
+    Rotation products: it runs at every control tick and odometry message (~70 us less
+    each); a test checks it against the matrices S R F."""
+    x, y, z, w = (float(c) for c in q_xyzw)
+    a = math.sqrt(0.5) / math.sqrt(x * x + y * y + z * z + w * w)
+    q = np.array([a * (x + y), a * (x - y), a * (w - z), a * (w + z)])
+    return -q if q[3] < 0 else q
+
+
 def quat_ned_frd_to_enu_flu(q_xyzw) -> np.ndarray:
     """Attitude body(FRD)->world(NED) quaternion -> body(FLU)->world(ENU), (x, y, z, w).
 
     R_enu_flu = S R_ned_frd F with S the NED<->ENU swap and F the FRD<->FLU flip.
     The sign is fixed so that w >= 0.
     """
-    r = _Q_NED_IN_ENU * Rotation.from_quat(np.asarray(q_xyzw, dtype=float)) * _Q_FRD_IN_FLU
-    q = r.as_quat()
-    return -q if q[3] < 0 else q
+    return _swap_flip(q_xyzw)
 
 
 def quat_enu_flu_to_ned_frd(q_xyzw) -> np.ndarray:
-    """Attitude body(FLU)->world(ENU) quaternion -> body(FRD)->world(NED), (x, y, z, w)."""
-    r = _Q_NED_IN_ENU * Rotation.from_quat(np.asarray(q_xyzw, dtype=float)) * _Q_FRD_IN_FLU
-    q = r.as_quat()
-    return -q if q[3] < 0 else q
+    """Attitude body(FLU)->world(ENU) quaternion -> body(FRD)->world(NED), (x, y, z, w),
+    w >= 0."""
+    return _swap_flip(q_xyzw)
 
 
 def state_to_enu_flu(x):
