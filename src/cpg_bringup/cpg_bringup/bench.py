@@ -9,8 +9,8 @@
 3. a bare rclpy ping-pong between two processes (std_msgs/UInt64, reliable,
    SingleThreadedExecutor on both sides): median and p99 round trip.
 
-Ends with one JSON line holding at least `in_process_rtf`, `ros_lockstep_rtf` and
-`rclpy_roundtrip_us` (the median). Figures are measured each run, not stored.
+Ends with one JSON line holding at least `in_process_rtf`, `sim_step_us` (the compiled
+simulator step alone, CPU), `ros_lockstep_rtf` and `rclpy_roundtrip_us` (the median). Figures are measured each run, not stored.
 """
 from __future__ import annotations
 
@@ -50,6 +50,12 @@ def main(argv=None) -> int:
     print(f'    {proc_log.t[-1]:.2f} s simulated in {proc_wall:.2f} s wall: '
           f'real-time factor {in_rtf:.2f}', flush=True)
 
+    from cpg_flight_sim.bench import compiled_step_us
+    sim_us = compiled_step_us()
+    print(f'    the simulator step alone (compiled RK4, 20 blade elements a wing): '
+          f'{sim_us:.2f} us CPU per 1-ms step (real-time factor {1e3 / sim_us:.0f})',
+          flush=True)
+
     print(f'2/3 {scenario.name} over ROS (4 processes, lockstep, recorded)', flush=True)
     with tempfile.TemporaryDirectory(prefix='cpg_bench_') as tmp:
         run_dir = pathlib.Path(tmp)
@@ -69,6 +75,7 @@ def main(argv=None) -> int:
 
     result = {
         'in_process_rtf': round(in_rtf, 3), 'ros_lockstep_rtf': round(ros_rtf, 3),
+        'sim_step_us': round(sim_us, 2),
         'rclpy_roundtrip_us': round(rt['median_us'], 1),
         'rclpy_roundtrip_p99_us': round(rt['p99_us'], 1),
         'ros_vs_in_process_max_deviation': deviation.get('max_abs_state_deviation'),

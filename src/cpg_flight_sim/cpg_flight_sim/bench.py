@@ -33,6 +33,25 @@ def flap(t, f=10.0):
     return np.concatenate([pos, pos], -1), np.concatenate([vel, vel], -1)
 
 
+def compiled_step_us(seconds: float = 10.0, repeats: int = 3) -> float:
+    """The simulator step alone: CPU us per RK4 step of `run_schedule` (one compiled call,
+    Hermite-interpolated Table 1 flapping, attitude held), best of `repeats`."""
+    from .params import load_vehicle_config
+    from .simulator import Simulator
+    sim = Simulator(load_vehicle_config(), hold_attitude=True)
+    n = int(round(seconds / sim.h))
+    t_cmd = np.arange(n + 1) * sim.h
+    pos, vel = flap(t_cmd)
+    sim.run_schedule(t_cmd[:2], pos[:2], vel[:2], 1, interpolation='hermite')   # compile/load
+    best = math.inf
+    for _ in range(repeats):
+        sim.reset()
+        c0 = time.process_time()
+        sim.run_schedule(t_cmd, pos, vel, n, interpolation='hermite')
+        best = min(best, time.process_time() - c0)
+    return best / n * 1e6
+
+
 def bench_in_process(seconds: float) -> None:
     t0 = time.perf_counter()
     from . import _kernels
