@@ -199,17 +199,17 @@ class _Recorder:
         self.jt, self.jp, self.jv = [], [], []
         self.pt, self.freq, self.sigma, self.d32, self.asym, self.dll = [], [], [], [], [], []
         self.sync, self.st = [], []
-        self.tips_b, self.tips_w, self.wf, self.wm = [], [], [], []
+        self.jpos, self.jrate = [], []
         self.record_joints = loop.options.record_joints
 
     def body(self, loop: ClosedLoop):
+        """The state and the joints at the tick; the wrench and wingtips there are computed
+        from them once, at the end (`Simulator.outputs_along`)."""
         self.t.append(loop.t)
         self.x.append(loop.sim.state)
-        self.tips_b.append(loop.sim.wingtips_body())
-        self.tips_w.append(loop.sim.wingtips_world())
-        f, m = loop.sim.aero_wrench()
-        self.wf.append(f)
-        self.wm.append(m)
+        jp, jr = loop.sim.joints()
+        self.jpos.append(jp)
+        self.jrate.append(jr)
 
     def tick(self, loop: ClosedLoop, cmd):
         c = loop.last_command
@@ -236,6 +236,8 @@ class _Recorder:
         t = np.array(self.t)
         from cpg_flight_sim.simulator import euler_from_state
         euler = np.array([euler_from_state(s) for s in x])
+        wf, wm, tips_b, tips_w = loop.sim.outputs_along(x, np.array(self.jpos),
+                                                        np.array(self.jrate))
         g = loop.cpg.graph
         events = []
         if loop.scenario is not None:
@@ -252,7 +254,7 @@ class _Recorder:
             param_t=np.array(self.pt), frequency_hz=np.array(self.freq),
             sigma=np.array(self.sigma), delta32=np.array(self.d32),
             asym_delta=np.array(self.asym), lead_lag_diff=np.array(self.dll),
-            wrench_t=t, aero_force_body=np.array(self.wf), aero_moment_body=np.array(self.wm),
-            tip_t=t, tip_body=np.array(self.tips_b), tip_world=np.array(self.tips_w),
+            wrench_t=t, aero_force_body=wf, aero_moment_body=wm,
+            tip_t=t, tip_body=tips_b, tip_world=tips_w,
             events=events,
             termination=loop.event.message if loop.event is not None else '')

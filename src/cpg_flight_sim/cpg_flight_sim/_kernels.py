@@ -239,6 +239,13 @@ def aero_wrench(v, w, jpos, jrate, p, r, c, dr, outer, out):
 
 
 @_jit
+def aero_wrench_rows(x, jpos, jrate, p, r, c, dr, outer, out):
+    """aero_wrench of each row: states x (m, 13), joints (m, 8) + (m, 8) -> out (m, 18)."""
+    for i in range(x.shape[0]):
+        aero_wrench(x[i, 3:6], x[i, 10:13], jpos[i], jrate[i], p, r, c, dr, outer, out[i])
+
+
+@_jit
 def rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, xdot):
     """Eq. (15)-(17): xdot (13,) from state x (13,), joints (8,)+(8,), disturbance
     dist (6,) = (A, B). wrench (18,) receives the aero wrench (see aero_wrench)."""

@@ -81,13 +81,23 @@ def element_positions_wing(wing: WingParams, r: np.ndarray, fold: np.ndarray) ->
 
 
 def wingtip_positions_body(wing: WingParams, joints: np.ndarray) -> np.ndarray:
-    """Wingtip positions (right, left) in body FRD axes [m], shape (2, 3).
+    """Wingtip positions (right, left) in body FRD axes [m], shape (..., 2, 3) for joints
+    (..., 8): one joint vector gives (2, 3), a series (m, 8) gives (m, 2, 3).
 
     p = T_bs T_sw [tip in wing axes] + d, Eq. (11)/(22); the left one mirrored.
     """
-    phi, _, psi, fold = wing_angles(joints)
-    tip = element_positions_wing(wing, np.array([wing.span_m]), fold)[:, 0, :]
+    j = np.asarray(joints, dtype=float)
+    phi = np.stack([j[..., 0], j[..., 3]], -1)
+    psi = np.stack([j[..., 2], j[..., 5]], -1)
+    fold = np.stack([j[..., 6], j[..., 7]], -1) if j.shape[-1] > 6 else np.zeros_like(phi)
+    tip = np.zeros(phi.shape + (3,))
+    tip[..., 1] = wing.span_m
+    if wing.two_segment and wing.span_m > wing.fold_joint_radius_m:
+        r1 = wing.fold_joint_radius_m
+        ell = wing.span_m - r1
+        tip[..., 1] = r1 + ell * np.cos(fold)
+        tip[..., 2] = -ell * np.sin(fold)
     t_bw = wing_to_body(wing.stroke_plane_angle_rad, phi, psi)
-    p = np.einsum('kij,kj->ki', t_bw, tip) + np.asarray(wing.root_offset_m)
-    p[1, 1] = -p[1, 1]
+    p = np.einsum('...kij,...kj->...ki', t_bw, tip) + np.asarray(wing.root_offset_m)
+    p[..., 1, 1] = -p[..., 1, 1]
     return p

@@ -516,6 +516,30 @@ class Simulator:
             return (np.stack([out[6:9], out[12:15]]), np.stack([out[9:12], out[15:18]]))
         return out[0:3].copy(), out[3:6].copy()
 
+    def outputs_along(self, states, joint_pos, joint_rate):
+        """The aerodynamic wrench and the wingtips along a recorded series, in one call:
+        states (m, 13), joint angles and rates (m, 8) as `joints()` gave them there.
+        Returns (force (m, 3) [N], moment (m, 3) [N m], both body FRD; tips body (m, 2, 3),
+        tips world NED (m, 2, 3) [m]) - what `aero_wrench`, `wingtips_body` and
+        `wingtips_world` give at each row."""
+        x = np.ascontiguousarray(states, dtype=float).reshape(-1, STATE_SIZE)
+        jp = np.ascontiguousarray(joint_pos, dtype=float).reshape(-1, 8)
+        jr = np.ascontiguousarray(joint_rate, dtype=float).reshape(-1, 8)
+        if self.backend == 'numpy':
+            fm = [aero_wrench_numpy(xi[3:6], xi[10:13], p, r, self.model)
+                  for xi, p, r in zip(x, jp, jr)]
+            force = np.array([f for f, _ in fm]).reshape(-1, 3)
+            moment = np.array([m for _, m in fm]).reshape(-1, 3)
+        else:
+            out = np.empty((x.shape[0], 18))
+            K.aero_wrench_rows(x, jp, jr, *self._m, out)
+            force, moment = out[:, 0:3].copy(), out[:, 3:6].copy()
+        from .rigid_body import dcm
+        tips_b = wingtip_positions_body(self.config.vehicle.wing, jp)
+        tips_w = x[:, None, 0:3] + np.einsum('mkj,mij->mki', tips_b,
+                                              np.array([dcm(q) for q in x[:, 6:10]]))
+        return force, moment, tips_b, tips_w
+
     def wingtips_body(self) -> np.ndarray:
         """Wingtip positions (right, left) in body FRD axes [m], shape (2, 3) (Fig. 10)."""
         jp, _ = self.joints()
