@@ -11,6 +11,7 @@ cpg_network:
     pacing: clock               # clock | lockstep (docs/architecture.md)
     # Run time.
     publish_decimation: 1
+    lockstep_trajectory: false  # lockstep: true sends a control period's points per joint_trajectory (Hermite-interpolated by the simulator); the main job sets it from the scenario's command_path
     state_decimation: 10
     wait_for_parameters: false
     input_timeout_s: 1.0

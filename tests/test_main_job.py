@@ -126,3 +126,37 @@ def test_ctrl_c_stops_every_node_and_leaves_a_valid_run_folder(tmp_path):
     assert summary['termination'].startswith('interrupted') and 0 < summary['simulated_s'] < 60
     ps = subprocess.run(['pgrep', '-f', str(run)], capture_output=True, text=True)
     assert ps.stdout.strip() == ''        # no node of this run is left
+
+
+def test_the_trajectory_command_path_flies_the_same_over_ros(tmp_path):
+    """A scenario on the trajectory command path (docs/architecture.md): the CPG node sends
+    each control period's points as one JointTrajectory, the simulator node interpolates
+    them (cubic Hermite), and the flight is the in-process one bit for bit; the recording's
+    trajectories give the CPG's commands back at every 1-ms step."""
+    from cpg_bringup.flightlog import joint_commands
+    from cpg_bringup.recording.reader import load
+    config = tmp_path / 'config'
+    shutil.copytree(ROOT / 'config', config)
+    (config / 'scenarios' / 'short_trajectory.yaml').write_text(
+        SCENARIO.replace('short_check', 'short_trajectory')
+        .replace('duration_s: 1.5', 'duration_s: 1.0\ncommand_path: trajectory'))
+    out = tmp_path / 'runs'
+    proc = subprocess.run(
+        [sys.executable, '-m', 'cpg_bringup.main_job', '--scenario', 'short_trajectory',
+         '--config-dir', str(config), '--out', str(out), '--domain-id', '143'],
+        cwd=ROOT, capture_output=True, text=True, timeout=240,
+        env=dict(os.environ, CPG_FLIGHT_ROOT=str(ROOT)))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    run = next(out.iterdir())
+    summary = json.loads((run / 'summary.json').read_text())
+    cmp = summary['ros_vs_in_process']
+    assert cmp['samples'] == 101
+    assert cmp['max_abs_position_ned'] == 0.0 and cmp['max_abs_velocity_body'] == 0.0
+    assert cmp['max_abs_rates_body'] == 0.0
+    counts = summary['topic_counts']
+    assert counts['/joint_trajectory']['sent'] >= 100 and counts['/joint_trajectory']['lost'] == 0
+    tables = load(run / 'recording', cache=False)
+    assert '/joint_commands' not in tables or not len(tables['/joint_commands'])
+    t, names, pos, vel = joint_commands(tables)
+    assert np.all(np.round(np.diff(t) / 1e-3) == 1) and t[0] == 0.0 and t[-1] >= 0.99
+    assert names[0] == 'right_flap' and pos.shape == vel.shape == (len(t), 6)

@@ -2,6 +2,10 @@
 # climb, a banked turn from 10 s, and the recovery from 20 s. How the numbers were
 # found: docs/gain_search.md (python -m cpg_bringup.gains.glide_search / turn_search).
 name: paper_flight_eq19
+# Designed on, and flown on, the per-step JointState command path (held and extrapolated,
+# first order in the CPG step): its choreographed turn departs on the second-order
+# trajectory path (docs/architecture.md). Its first 6 s calibrate paper_flight on that one.
+command_path: joint_state
 duration_s: 30.0
 # The glide the glide PD settles to (gain search): 4.5 m/s, body angle of attack
 # 30 deg, flight path -50 deg (pitch -20 deg), 30 m up.

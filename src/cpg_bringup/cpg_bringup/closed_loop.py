@@ -17,6 +17,7 @@ Odometry message.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -63,21 +64,49 @@ def command_to_cpg_parameters(command: CpgCommand, base: CpgParameters) -> CpgPa
         phase_offsets_rad=command.phase_offsets_rad)
 
 
+# A scenario's command_path -> the simulator's interpolation between command points.
+INTERPOLATION = {'trajectory': 'hermite', 'joint_state': 'hold'}
+# The command path of loops whose scenario names none (see `command_path`).
+_DEFAULT_PATH = ['joint_state']
+
+
+def default_command_path() -> str:
+    """The command path of loops that name none here (see `command_path`)."""
+    return _DEFAULT_PATH[-1]
+
+
+@contextlib.contextmanager
+def command_path(path: str):
+    """Within the block, closed loops without a path of their own (no LoopOptions
+    interpolation, no scenario `command_path`) fly `path`: 'trajectory' or 'joint_state'
+    (the default, on which the trim, stability and gain tools' committed results were
+    computed). A design tool uses it to design on the path its scenario will fly
+    (`beat_lqr --command-path`)."""
+    if path not in INTERPOLATION:
+        raise ValueError(f'command path {path!r}; accepted: {", ".join(INTERPOLATION)}')
+    _DEFAULT_PATH.append(path)
+    try:
+        yield
+    finally:
+        _DEFAULT_PATH.pop()
+
+
 @dataclass
 class LoopOptions:
     """control_period_s: the controller's period; cpg_step_s: the CPG's RK4 step (a multiple
     of the simulator's); command_interpolation: how the simulator follows the CPG's points
     between them, 'hermite' (cubic, through each period's points including its end: the
     lockstep JointTrajectory path) or 'hold' (each point extrapolated by its rate: the
-    per-step JointState path, first order in the CPG step)."""
+    per-step JointState path, first order in the CPG step); None: the scenario's
+    `command_path`, else the `command_path` block's, else 'hold'."""
 
     control_period_s: float = 0.01
     cpg_step_s: float = 0.001
     record_joints: bool = True
-    command_interpolation: str = 'hold'
+    command_interpolation: str | None = None
 
     def __post_init__(self):
-        if self.command_interpolation not in ('hermite', 'hold'):
+        if self.command_interpolation not in (None, 'hermite', 'hold'):
             raise ValueError(f'command_interpolation = {self.command_interpolation!r}; '
                              "accepted: 'hermite', 'hold'")
 
@@ -96,8 +125,12 @@ class ClosedLoop:
                  settings: ControllerSettings | None = None,
                  vehicle: VehicleConfig | None = None, network: CpgNetwork | None = None,
                  options: LoopOptions | None = None, backend: str = 'compiled'):
-        self.options = options or LoopOptions()
-        o = self.options
+        options = options or LoopOptions()
+        if options.command_interpolation is None:
+            path = scenario.command_path if scenario is not None else None
+            path = path or default_command_path()
+            options = dataclasses.replace(options, command_interpolation=INTERPOLATION[path])
+        self.options = o = options
         self.scenario = scenario
         self.base_settings = settings or ControllerSettings()
         self.sim = Simulator(vehicle, backend=backend)

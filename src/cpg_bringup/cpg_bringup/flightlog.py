@@ -148,14 +148,12 @@ def from_recording(path, t_end: float | None = None) -> FlightLog:
     yaw, pitch, roll = Rotation.from_matrix(r_ned_frd).as_euler('ZYX').T
     log = FlightLog(t=t, position_ned=p_enu @ _R_NED_ENU.T, velocity_body=v_flu @ _R_FLU_FRD,
                     euler=np.stack([roll, pitch, yaw], axis=1), rates_body=w_flu @ _R_FLU_FRD)
-    js = tables.get('/joint_commands')
-    if js is not None and len(js):
-        names = tuple(js.columns.get('position') or ())
-        jt, jk = np.unique(np.round(js.t, 9), return_index=True)
+    joints = joint_commands(tables)
+    if joints is not None:
+        jt, names, pos, vel = joints
         m = _until(jt, t_end)
         log.joint_t, log.joint_names = jt[m], names
-        log.joint_position = np.asarray(js['position'], float)[jk][m]
-        log.joint_velocity = np.asarray(js['velocity'], float)[jk][m]
+        log.joint_position, log.joint_velocity = pos[m], vel[m]
     cs = tables.get('/cpg_state')
     if cs is not None and len(cs):
         ct, ck = np.unique(np.round(cs.t, 9), return_index=True)
@@ -206,6 +204,32 @@ def from_recording(path, t_end: float | None = None) -> FlightLog:
         if tips_w is not None and len(tips_w) == len(tips):
             log.tip_world = _pose_array(tips_w)[tk][m] @ _R_NED_ENU.T
     return log
+
+
+def joint_commands(tables):
+    """The CPG's joint commands of a recording as (t (M,), joint names, positions (M, N),
+    velocities (M, N)) sorted by time without repeats, from /joint_commands (one
+    JointState a step) or else from /joint_trajectory (each stretch's points but its last,
+    which is the next stretch's first: the points the in-process log holds); None if
+    neither was recorded."""
+    js = tables.get('/joint_commands')
+    if js is not None and len(js):
+        jt, jk = np.unique(np.round(js.t, 9), return_index=True)
+        return (jt, tuple(js.columns.get('position') or ()),
+                np.asarray(js['position'], float)[jk], np.asarray(js['velocity'], float)[jk])
+    tr = tables.get('/joint_trajectory')
+    if tr is None or not len(tr):
+        return None
+    offsets = np.asarray(tr['points.time_from_start'], float)
+    t, pos, vel = [], [], []
+    for i in range(len(tr)):
+        n = int(np.count_nonzero(np.isfinite(offsets[i]))) - 1
+        t.append(tr.t[i] + offsets[i, :n])
+        pos.append(np.asarray(tr['points.positions'][i][:n], float))
+        vel.append(np.asarray(tr['points.velocities'][i][:n], float))
+    jt, jk = np.unique(np.round(np.concatenate(t), 9), return_index=True)
+    return (jt, tuple(tr['joint_names'][0]), np.concatenate(pos)[jk],
+            np.concatenate(vel)[jk])
 
 
 def _pose_array(table) -> np.ndarray:

@@ -31,7 +31,7 @@ from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executa
 ROOT = pathlib.Path(os.environ.get('CPG_FLIGHT_ROOT', pathlib.Path.cwd()))
 NODES = (('cpg_flight_sim', 'flight_sim_node'), ('cpg_network', 'cpg_network_node'),
          ('cpg_controller', 'flight_controller_node'), ('cpg_bringup', 'recorder_node'))
-RECORDED = ('/joint_commands', '/cpg_parameters', '/cpg_state', '/odom', '/imu',
+RECORDED = ('/joint_commands', '/joint_trajectory', '/cpg_parameters', '/cpg_state', '/odom', '/imu',
             '/aero_wrench', '/clock', '/wingtips', '/wingtips_world', '/flight_mode',
             '/diagnostics')
 
@@ -69,6 +69,12 @@ def _initial_state_parameters(scenario) -> dict:
     return out
 
 
+def command_path_of(scenario) -> str:
+    """The command path a scenario is flown on: its own, else the loops' default."""
+    from .closed_loop import default_command_path
+    return scenario.command_path or default_command_path()
+
+
 def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
     """The four processes of the run, in start order."""
     cfg = config_dir
@@ -92,7 +98,8 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
                  # flight would stop being deterministic; the main job's stall timeout
                  # reports a dead loop instead.
                  parameters={'pacing': 'lockstep', 'wait_for_parameters': True,
-                             'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S},
+                             'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
+                             'lockstep_trajectory': command_path_of(scenario) == 'trajectory'},
                  stop_order=1),
         NodeSpec('cpg_controller', 'flight_controller_node', name='flight_controller',
                  params_files=[_config_file(cfg, 'flight_controller.yaml')],
@@ -115,6 +122,7 @@ STACK_TOPICS = ('/joint_commands', '/cpg_state', '/cpg_parameters', '/flight_mod
 # (the controller's first parameters, the first odometry) are not missed.
 PRESET_TOPICS = [
     '/joint_commands=sensor_msgs/msg/JointState',
+    '/joint_trajectory=trajectory_msgs/msg/JointTrajectory',
     '/cpg_parameters=cpg_interfaces/msg/CpgParameters',
     '/cpg_state=cpg_interfaces/msg/CpgState',
     '/odom=nav_msgs/msg/Odometry',

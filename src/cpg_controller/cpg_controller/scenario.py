@@ -6,6 +6,7 @@ A scenario file::
     duration_s: 30.0
     initial_state: {speed_m_s: 5.0, altitude_m: 20.0, pitch_deg: 0.0}
     settings: {frequency_hz: 9.0, k_theta: 2.0, ...}     # applied at t = 0
+    command_path: trajectory     # or joint_state (docs/architecture.md); default: the loop's
     timeline:
       - {t: 2.0, label: take off, set: {mode: flapping}}
       - {t: 10.0, label: turn entry, set: {asym_delta_deg: 3.0, hold_frequency: true}}
@@ -14,8 +15,11 @@ Each event sets controller settings (names as in `ControllerSettings`, angles as
 `<name>_deg`) at time `t`. With `ramp_s`, numeric settings (and the elements of the
 vector ones) move linearly from their values at `t` to the new ones over `ramp_s`
 seconds; booleans and the mode switch at `t`. An event that starts while another
-still ramps applies at its own time (until session 7 it waited for the ramp to end);
-for a setting both move, the later takes over from the value at its time. The file
+still ramps applies at its own time; for a setting both move, the later takes over
+from the value at its time. `command_path` names the CPG -> simulator path the scenario
+is flown on: `trajectory` (a control period's points, Hermite-interpolated, second order
+and better) or `joint_state` (per-step commands held and extrapolated, first order in
+the CPG step); without it, the default of the tools (`closed_loop.command_path`). The file
 is validated when loaded: an unknown setting, an event out of order or outside the
 duration is refused with the event named.
 """
@@ -29,6 +33,9 @@ from typing import Mapping
 import yaml
 
 from .controller import ControllerSettings, to_internal
+
+# The CPG -> simulator command paths a scenario can be flown on (docs/architecture.md).
+COMMAND_PATHS = ('trajectory', 'joint_state')
 
 
 @dataclass(frozen=True)
@@ -46,6 +53,7 @@ class Scenario:
     initial_state: Mapping
     changes: Mapping          # the scenario's own settings at t = 0 (internal names)
     events: tuple
+    command_path: str | None = None
     _caches: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -136,10 +144,15 @@ def scenario_from_mapping(data: Mapping, source: str = '<mapping>') -> Scenario:
     """Build and validate a scenario; errors name the source and the event."""
     if not isinstance(data, Mapping):
         raise ValueError(f'{source}: a scenario is a mapping with name, duration_s, timeline')
-    known = {'name', 'duration_s', 'initial_state', 'settings', 'timeline', 'description'}
+    known = {'name', 'duration_s', 'initial_state', 'settings', 'timeline', 'description',
+             'command_path'}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f'{source}: unknown keys {sorted(unknown)}; accepted: {sorted(known)}')
+    command_path = data.get('command_path')
+    if command_path is not None and command_path not in COMMAND_PATHS:
+        raise ValueError(f'{source}: command_path = {command_path!r}; accepted: '
+                         f'{", ".join(COMMAND_PATHS)}')
     duration = float(data.get('duration_s', 30.0))
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f'{source}: duration_s = {duration} must be a positive number')
@@ -170,7 +183,7 @@ def scenario_from_mapping(data: Mapping, source: str = '<mapping>') -> Scenario:
         last_t = t
     return Scenario(name=str(data.get('name', pathlib.Path(source).stem)), duration_s=duration,
                     initial_state=dict(data.get('initial_state') or {}), changes=initial,
-                    events=tuple(events))
+                    events=tuple(events), command_path=command_path)
 
 
 def load_scenario(path) -> Scenario:

@@ -497,6 +497,39 @@ def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, hermite, act, bw
 
 
 @_jit
+def prep_table(cmd_t, cp, cv, lo, hi, out_p, out_v):
+    """A command table (m,), (m, 6|8), (m, 6|8) into out_p, out_v (m, 8), the angles clamped
+    to [lo, hi] (missing fold joints 0). Returns the number of clamped angles, -1 for a
+    non-finite entry, -2 for stamps not ascending."""
+    m = cp.shape[0]
+    k = cp.shape[1]
+    clamped = 0
+    for i in range(m):
+        if not math.isfinite(cmd_t[i]):
+            return -1
+        if i > 0 and cmd_t[i] < cmd_t[i - 1]:
+            return -2
+        for j in range(8):
+            if j < k:
+                v = cp[i, j]
+                w = cv[i, j]
+                if not (math.isfinite(v) and math.isfinite(w)):
+                    return -1
+                if v < lo[j]:
+                    v = lo[j]
+                    clamped += 1
+                elif v > hi[j]:
+                    v = hi[j]
+                    clamped += 1
+                out_p[i, j] = v
+                out_v[i, j] = w
+            else:
+                out_p[i, j] = 0.0
+                out_v[i, j] = 0.0
+    return clamped
+
+
+@_jit
 def prep_command(pos_in, vel_in, lo, hi, cpos, cvel):
     """Copy a 6- or 8-joint command into cpos, cvel (8,), clamping angles to [lo, hi].
 

@@ -329,20 +329,18 @@ class Simulator:
         cmd_t = np.ascontiguousarray(cmd_t, dtype=float).reshape(-1)
         cp = np.asarray(cmd_pos, dtype=float)
         cv = np.asarray(cmd_vel, dtype=float)
-        if cp.ndim != 2 or cp.shape != cv.shape or cp.shape[0] != cmd_t.shape[0]:
+        if cp.ndim != 2 or cp.shape != cv.shape or cp.shape[0] != cmd_t.shape[0] \
+                or cp.shape[1] not in (6, 8):
             raise ValueError('cmd_pos and cmd_vel must be (m, 6|8) arrays matching cmd_t (m,)')
-        if cp.shape[1] == 6:
-            cp = np.hstack([cp, np.zeros((cp.shape[0], 2))])
-            cv = np.hstack([cv, np.zeros((cv.shape[0], 2))])
-        if cp.shape[1] != 8 or not (np.all(np.isfinite(cp)) and np.all(np.isfinite(cv))
-                                    and np.all(np.isfinite(cmd_t))):
+        cpc = np.empty((cp.shape[0], 8))
+        cv8 = np.empty((cp.shape[0], 8))
+        nc = K.prep_table(cmd_t, cp, cv, self.joint_lower, self.joint_upper, cpc, cv8)
+        if nc == -1:
             raise ValueError('command table must be finite with 6 or 8 joints')
-        if np.any(np.diff(cmd_t) < 0):
+        if nc == -2:
             raise ValueError('cmd_t must be ascending')
-        cpc = np.clip(cp, self.joint_lower, self.joint_upper)
-        self.n_clamped += int(np.count_nonzero(cpc != cp))
-        cpc = np.ascontiguousarray(cpc)
-        cv = np.ascontiguousarray(cv)
+        self.n_clamped += int(nc)
+        cv = cv8
         rows = (n_steps // record_every + 1) if record_every > 0 else 1
         traj = np.zeros((rows, STATE_SIZE))
         if self.backend == 'compiled':

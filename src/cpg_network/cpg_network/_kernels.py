@@ -162,11 +162,11 @@ def _step_switched(x, upper, h, sc, diag, lam_inv_rho2, blk, hear, heard, sw, ow
 
 
 @_jit
-def set_pattern(phi, rho, sc, hear, heard, amplitudes, lam_inv_rho2, ratio, blk, cos_e, sin_e,
-                offsets, sw, pot):
-    """What derives from the potentials phi and amplitudes rho in force (network._set_pattern
-    after network._apply_in_force): offsets phi_i - phi_j, the coupling blocks, the common
-    switching function and (amplitudes) lambda / rho^2 and rho_i / rho_j."""
+def pattern_from_offsets(offs, ref, rho, sc, hear, heard, amplitudes, lam_inv_rho2, ratio, blk,
+                         cos_e, sin_e, offsets, sw, pot):
+    """network._set_pattern: what derives from the edge offsets `offs` and the amplitudes rho
+    in force (ref: the offsets' potentials, 0 at joints[0]): the coupling blocks, the common
+    switching function and (amplitudes) lambda / rho^2 and rho_i / rho_j, in place."""
     n = rho.shape[0]
     k = sc[SC_K]
     if amplitudes:
@@ -175,7 +175,7 @@ def set_pattern(phi, rho, sc, hear, heard, amplitudes, lam_inv_rho2, ratio, blk,
         for e in range(hear.shape[0]):
             ratio[e] = rho[hear[e]] / rho[heard[e]]
     for e in range(hear.shape[0]):
-        off = phi[hear[e]] - phi[heard[e]]
+        off = offs[e]
         offsets[e] = off
         c = math.cos(off)
         s = math.sin(off)
@@ -187,12 +187,25 @@ def set_pattern(phi, rho, sc, hear, heard, amplitudes, lam_inv_rho2, ratio, blk,
         blk[e, 1] = -(kr * s)
         blk[e, 3] = kr * c
     for i in range(n):
-        pot[i] = phi[i] - phi[0]
+        pot[i] = ref[i]
     if sc[SC_COMMON] != 0.0:
         for i in range(n):
-            ref = pot[i]
-            sw[0, 2 * i] = -math.sin(ref) / rho[i]
-            sw[0, 2 * i + 1] = math.cos(ref) / rho[i]
+            sw[0, 2 * i] = -math.sin(ref[i]) / rho[i]
+            sw[0, 2 * i + 1] = math.cos(ref[i]) / rho[i]
+
+
+@_jit
+def set_pattern(phi, rho, sc, hear, heard, amplitudes, lam_inv_rho2, ratio, blk, cos_e, sin_e,
+                offsets, sw, pot):
+    """pattern_from_offsets for the potentials phi in force (network._apply_in_force)."""
+    offs = np.empty(hear.shape[0])
+    for e in range(hear.shape[0]):
+        offs[e] = phi[hear[e]] - phi[heard[e]]
+    ref = np.empty(rho.shape[0])
+    for i in range(rho.shape[0]):
+        ref[i] = phi[i] - phi[0]
+    pattern_from_offsets(offs, ref, rho, sc, hear, heard, amplitudes, lam_inv_rho2, ratio, blk,
+                         cos_e, sin_e, offsets, sw, pot)
 
 
 @_jit

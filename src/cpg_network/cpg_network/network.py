@@ -370,6 +370,15 @@ class CpgNetwork:
         self._blk_rows = (2 * self._hear[:, None] + np.array([0, 0, 1, 1])).ravel()
         self._blk_cols = (2 * self._heard[:, None] + np.array([0, 1, 0, 1])).ravel()
         self._blk_values = np.empty((len(graph.edges), 4))
+        self._in_degree = np.bincount(self._hear, minlength=n).astype(float)
+        self._rot_rows = np.arange(n) * 2
+        self._a0 = np.zeros((2 * n, 2 * n))
+        # What the offsets and amplitudes give (`_set_pattern`; the kernels write in place).
+        n_edges = len(graph.edges)
+        self._lam_inv_rho2, self._pot = np.empty(n), np.empty(n)
+        self._ratio, self._offsets = np.empty(n_edges), np.empty(n_edges)
+        self._cos, self._sin = np.empty(n_edges), np.empty(n_edges)
+        self._ramp_left = 0.0
         # Switching functions of Eq. (3): S (M, 2N), and which one sets each Omega_i; the
         # common one is set with the offsets (`_set_pattern`).
         if split_cycle_switching == 'own':
@@ -378,6 +387,7 @@ class CpgNetwork:
             self._owner = np.arange(n)
         else:
             self._owner = np.zeros(n, dtype=int)
+            self._switch = np.zeros((1, 2 * n))
         patterns = dict(patterns or {})
         unknown = sorted(set(patterns) - set(graph.joints))
         if unknown:
@@ -456,6 +466,16 @@ class CpgNetwork:
         switching functions of Eq. (3) (`ref`: the offsets' potentials, 0 at joints[0]).
         amplitudes=False keeps the rho-derived terms (only the offsets moved)."""
         rho, n = self._rho, self._n
+        self._a_matrix = None
+        self._mode_matrices = {}
+        self._a0_stale = True             # the dense matrix is built when needed (_matrix)
+        if self._compiled:
+            K.pattern_from_offsets(np.asarray(offs, dtype=float), np.asarray(ref, dtype=float),
+                                   rho, self._kernel_scalars(), self._hear, self._heard,
+                                   amplitudes, self._lam_inv_rho2, self._ratio,
+                                   self._blk_values, self._cos, self._sin, self._offsets,
+                                   self._switch, self._pot)
+            return
         if amplitudes:
             self._lam_inv_rho2 = self._lam / (rho * rho)
             self._ratio = rho[self._hear] / rho[self._heard]
@@ -471,10 +491,6 @@ class CpgNetwork:
         np.multiply(kr, s, out=blk[:, 2])
         np.negative(blk[:, 2], out=blk[:, 1])
         blk[:, 3] = blk[:, 0]
-        self._a0[self._blk_rows, self._blk_cols] = blk.ravel()
-        self._a_matrix = None
-        self._mode_matrices = {}
-        self._a0_stale = False
         # The common switching function of Eq. (3) (the 'own' ones, v_i, never change).
         if self.split_cycle_switching == 'common':
             sw = np.zeros((1, 2 * n))
@@ -493,14 +509,9 @@ class CpgNetwork:
         self._delta = p.split_cycle_delta_rad_s
         self._sigma_sc = split_cycle_sigma(self._omega, self._delta) if self._delta else 0.0
         self._k = k = p.coupling_gain
-        # Linear part without the rotation: lambda sigma I - k m_i I (+ the coupling blocks).
-        a0 = np.zeros((2 * n, 2 * n))
-        m = np.bincount(self._hear, minlength=n).astype(float)
-        diag = self._lam * self._sigma - k * m
-        self._diag = diag
-        a0[np.arange(2 * n), np.arange(2 * n)] = np.repeat(diag, 2)
-        self._a0 = a0
-        self._rot_rows = np.arange(n) * 2
+        # Linear part without the rotation: lambda sigma I - k m_i I (+ the coupling blocks,
+        # `_set_pattern`); the dense matrix of the numpy path is built from them in `_matrix`.
+        self._diag = self._lam * self._sigma - k * self._in_degree
         self._set_pattern(offs, self.graph.potentials(offs))
 
     def set_parameters(self, p: CpgParameters) -> None:
@@ -510,7 +521,7 @@ class CpgNetwork:
         """
         offs = p.validate_for(self.graph)
         a_old, rho_old = self._a, self._rho
-        delta_old, switch_old = self._delta, self._switch
+        delta_old, switch_old = self._delta, self._switch.copy()   # the kernels write in place
         self._params = p
         self._load(p, offs)
         target = self._gauged_potentials(offs)
@@ -583,8 +594,11 @@ class CpgNetwork:
     def _matrix(self, upper: np.ndarray) -> np.ndarray:
         """The linear part of the right-hand side for the half-cycles `upper`."""
         if self._a0_stale:
-            # A compiled ramp moved the coupling blocks: put them into the dense matrix.
-            self._a0[self._blk_rows, self._blk_cols] = self._blk_values.ravel()
+            # The diagonal and the coupling blocks into the dense matrix.
+            a0 = np.zeros((2 * self._n, 2 * self._n))
+            a0[np.arange(2 * self._n), np.arange(2 * self._n)] = np.repeat(self._diag, 2)
+            a0[self._blk_rows, self._blk_cols] = self._blk_values.ravel()
+            self._a0 = a0
             self._a_matrix = None
             self._mode_matrices = {}
             self._a0_stale = False

@@ -156,20 +156,24 @@ def split_cycle_run(frequency_hz: float = 9.0909, fraction: float = 0.625,
 
 def recording_split_cycle(path, joints=('right_flap', 'left_flap'), t0: float | None = None,
                           t1: float | None = None) -> dict:
-    """Period and half strokes of the flap joints on a recording's /joint_commands.
+    """Period and half strokes of the flap joints on a recording's joint commands
+    (/joint_commands or /joint_trajectory, `flightlog.joint_commands`).
 
     The window [t0, t1] (default: the last 2 s) should hold steady flapping.
     The expected period is 1 / the median commanded frequency (/cpg_parameters) if
     recorded.
     """
+    from ..flightlog import joint_commands
     from ..recording.reader import load
 
     from .figures import measure_period
-    tables = load(path, topics=['/joint_commands', '/cpg_parameters'], cache=False)
-    js = tables.get('/joint_commands')
-    if js is None or not len(js):
-        raise ValueError(f'{path}: no /joint_commands in the recording')
-    t_all, keep = np.unique(np.round(js.t, 9), return_index=True)
+    tables = load(path, topics=['/joint_commands', '/joint_trajectory', '/cpg_parameters'],
+                  cache=False)
+    joints_rec = joint_commands(tables)
+    if joints_rec is None:
+        raise ValueError(f'{path}: no /joint_commands or /joint_trajectory in the recording')
+    t_all, names, positions, _ = joints_rec
+    keep = np.arange(len(t_all))
     t_hi = t_all[-1] if t1 is None else t1
     t_lo = t_hi - 2.0 if t0 is None else t0
     m = (t_all >= t_lo) & (t_all <= t_hi)
@@ -182,7 +186,7 @@ def recording_split_cycle(path, joints=('right_flap', 'left_flap'), t0: float | 
         out['frequency_hz'] = f_med
         out['expected_period_s'] = 1.0 / f_med
     for j in joints:
-        y = js.column('position', j)[keep][m]
+        y = positions[:, list(names).index(j)][keep][m]
         meas = measure_period(t_all[m], y)
         if 'expected_period_s' in out:
             meas['period_error_rel'] = meas['period_s'] / out['expected_period_s'] - 1.0

@@ -322,9 +322,12 @@ def flight_phases(scenario_file, until_s: float, settings: dict | None = None
     """Fly a scenario in one process to `until_s` (its settings updated by `settings`): the
     right flap's phase at the control ticks of its last beat [rad] (the flight's tick grid)
     and the mean error of the controller's phase estimate over it (actual - estimate)
-    [rad]."""
+    [rad]. It flies on the command path the orbits are designed on (`closed_loop.
+    command_path`), whatever the base scenario's own."""
+    from ..closed_loop import default_command_path
     from .flight_metrics import fly_ticks
-    actual, estimate = fly_ticks(scenario_file, until_s, settings=settings)
+    actual, estimate = fly_ticks(scenario_file, until_s, settings=settings,
+                                 command_path=default_command_path())
     k = int(round(1.0 / (start_settings().frequency_hz * 0.01)))
     a, e = np.asarray(actual[-k:]), np.asarray(estimate[-k:])
     err = (a - e + math.pi) % (2 * math.pi) - math.pi
@@ -429,10 +432,12 @@ def handover_events(t: float, delta0: float, also: dict | None = None) -> str:
 def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: float,
                                 d: Design, turn_events: str, command: str,
                                 handover_set: dict | None = None,
-                                base_set: dict | None = None) -> str:
+                                base_set: dict | None = None,
+                                command_path: str | None = None) -> str:
     """A scenario file's text: `base_file`'s initial state, settings (updated by
     `base_set`) and events before cut_s, the per-beat settings of `d`, the handover at
-    handover_s (with the settings `handover_set`) and `turn_events`."""
+    handover_s (with the settings `handover_set`) and `turn_events`, flown on
+    `command_path` (the one it was designed on; None: the default)."""
     import yaml
     base = yaml.safe_load(pathlib.Path(base_file).read_text())
     s = d.settings
@@ -442,6 +447,8 @@ def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: 
              'turn and the way back as paths of constant-offset orbits, each with its LQR',
              '# gain (docs/beat_feedback.md).',
              f'name: {name}', f'duration_s: {float(base.get("duration_s", 30.0)):g}']
+    if command_path is not None:
+        lines.append(f'command_path: {command_path}')
     if base.get('initial_state'):
         lines.append(yaml.safe_dump({'initial_state': base['initial_state']},
                                     default_flow_style=None, sort_keys=False).rstrip())
@@ -522,6 +529,10 @@ def main(argv=None) -> int:
                          "scenario from t = 0, over BASE's; also set in the --calibrate "
                          'flights, e.g. synchronized_ramp_s=0.01')
     ap.add_argument('--write', default=None, help='write the settings block to this file')
+    ap.add_argument('--command-path', choices=('trajectory', 'joint_state'), default=None,
+                    help="design on this CPG -> simulator command path (docs/architecture.md; "
+                         "default: the loops' own, joint_state) and write it into "
+                         '--scenario-out; the calibrating flight flies it too')
     ap.add_argument('--scenario-out', nargs=4, default=None,
                     metavar=('BASE', 'NAME', 'HANDOVER_S', 'FILE'),
                     help='with --turn and --return-at: write a whole scenario to FILE, BASE '
@@ -548,6 +559,15 @@ def main(argv=None) -> int:
     ap.add_argument('--return-step-s', type=float, default=None,
                     help='seconds per waypoint on the way back (default: --step-s)')
     a = ap.parse_args(argv)
+    if a.command_path is not None:
+        from ..closed_loop import command_path
+        with command_path(a.command_path):
+            return _run(a, argv)
+    return _run(a, argv)
+
+
+def _run(a, argv) -> int:
+    """The command's work, with its parsed arguments `a`."""
     if a.figure:
         from cpg_controller.scenario import load_scenario
 
@@ -596,7 +616,8 @@ def main(argv=None) -> int:
             command = 'python -m cpg_bringup.gains.beat_lqr ' + ' '.join(
                 sys.argv[1:] if argv is None else argv)
             pathlib.Path(out).write_text(scenario_with_per_beat_turn(
-                base, name, float(handover), a.t0, d, turn, command, over, base_set),
+                base, name, float(handover), a.t0, d, turn, command, over, base_set,
+                a.command_path),
                 encoding='utf-8')
             print(f'scenario written to {out}')
     print(text, end='')

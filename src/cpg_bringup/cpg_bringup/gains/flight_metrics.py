@@ -135,13 +135,17 @@ def trace(log, step_s: float = 0.5) -> str:
     return '\n'.join(lines)
 
 
-def fly_ticks(scenario_file, until_s: float, cfg=None, settings: dict | None = None):
-    """Fly a scenario file (its settings updated by `settings`, people's names) to until_s;
-    per control tick the right flap oscillator's phase and the controller's estimate of it
-    (cpg_controller, per-beat feedback) [rad]."""
+def fly_ticks(scenario_file, until_s: float, cfg=None, settings: dict | None = None,
+              command_path: str | None = None):
+    """Fly a scenario file (its settings updated by `settings`, people's names; on
+    `command_path` if given, else its own) to until_s; per control tick the right flap
+    oscillator's phase and the controller's estimate of it (cpg_controller, per-beat
+    feedback) [rad]."""
     import math
     data = load_scenario_data(scenario_file)
     data['settings'] = dict(data.get('settings') or {}, **(settings or {}))
+    if command_path is not None:
+        data['command_path'] = command_path
     loop = build_loop(data, cfg=cfg)
     actual, estimate = [], []
     while loop.t < until_s - 1e-9:
