@@ -29,22 +29,27 @@ timeline:
 """
 
 
-@pytest.fixture(scope='module')
-def run_dir(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp('main_job')
+def fly_main_job(tmp, name, text, domain_id):
+    """`make run` of scenario `text` (named `name`) in a copy of config/: (run folder,
+    stdout)."""
     config = tmp / 'config'
     shutil.copytree(ROOT / 'config', config)
-    (config / 'scenarios' / 'short_check.yaml').write_text(SCENARIO)
+    (config / 'scenarios' / f'{name}.yaml').write_text(text)
     out = tmp / 'runs'
     proc = subprocess.run(
-        [sys.executable, '-m', 'cpg_bringup.main_job', '--scenario', 'short_check',
-         '--config-dir', str(config), '--out', str(out), '--domain-id', '141'],
+        [sys.executable, '-m', 'cpg_bringup.main_job', '--scenario', name,
+         '--config-dir', str(config), '--out', str(out), '--domain-id', str(domain_id)],
         cwd=ROOT, capture_output=True, text=True, timeout=240,
         env=dict(os.environ, CPG_FLIGHT_ROOT=str(ROOT)))
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     runs = list(out.iterdir())
     assert len(runs) == 1
     return runs[0], proc.stdout
+
+
+@pytest.fixture(scope='module')
+def run_dir(tmp_path_factory):
+    return fly_main_job(tmp_path_factory.mktemp('main_job'), 'short_check', SCENARIO, 141)
 
 
 def test_run_folder_holds_recording_summary_and_figures(run_dir):
@@ -135,19 +140,9 @@ def test_the_trajectory_command_path_flies_the_same_over_ros(tmp_path):
     trajectories give the CPG's commands back at every 1-ms step."""
     from cpg_bringup.flightlog import joint_commands
     from cpg_bringup.recording.reader import load
-    config = tmp_path / 'config'
-    shutil.copytree(ROOT / 'config', config)
-    (config / 'scenarios' / 'short_trajectory.yaml').write_text(
-        SCENARIO.replace('short_check', 'short_trajectory')
-        .replace('duration_s: 1.5', 'duration_s: 1.0\ncommand_path: trajectory'))
-    out = tmp_path / 'runs'
-    proc = subprocess.run(
-        [sys.executable, '-m', 'cpg_bringup.main_job', '--scenario', 'short_trajectory',
-         '--config-dir', str(config), '--out', str(out), '--domain-id', '143'],
-        cwd=ROOT, capture_output=True, text=True, timeout=240,
-        env=dict(os.environ, CPG_FLIGHT_ROOT=str(ROOT)))
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    run = next(out.iterdir())
+    run, _ = fly_main_job(tmp_path, 'short_trajectory', SCENARIO.replace(
+        'short_check', 'short_trajectory').replace(
+        'duration_s: 1.5', 'duration_s: 1.0\ncommand_path: trajectory'), 143)
     summary = json.loads((run / 'summary.json').read_text())
     cmp = summary['ros_vs_in_process']
     assert cmp['samples'] == 101

@@ -575,18 +575,37 @@ class FlightSimNode(Node):
         return [self._index[x] for x in names]
 
     def _stamp_ok(self, stamp: int) -> bool:
-        """Not stamped before the newest accepted command, nor further ahead than the lead
-        (see _parse); the reason counted."""
+        """Not stamped before the newest accepted command, nor further ahead than the lead;
+        the reason counted.
+
+        Commands are stamped in simulated time (lockstep, or a CPG on /clock) or, in
+        realtime pacing only, on the system clock (a CPG on the wall clock). A stamp
+        further than the lead ahead of that reference and of the newest accepted stamp is
+        wrong (and would lock every later command out as "stamped backwards"); the newest
+        stamp keeps a producer that runs ahead steadily (a CPG on the wall clock rate while
+        lockstep lags) from being cut off."""
         if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
             self._counts['stamp_backwards'] += 1
             return False
         ref = self._sim.k * self._h_ns
+        if self.pacing == 'realtime':
+            wall = time.time_ns()
+            if abs(stamp - wall) < abs(stamp - ref):
+                ref = wall
         if self._last_stamp_ns is not None:
             ref = max(ref, self._last_stamp_ns)
         if stamp > ref + self._max_lead_ns:
             self._counts['stamp_ahead'] += 1
             return False
         return True
+
+    def _clamped(self, pos: np.ndarray) -> np.ndarray:
+        """Angles clamped to the joint limits, the clamped ones counted."""
+        clamped = np.clip(pos, self._lo, self._hi)
+        nc = int(np.count_nonzero(clamped != pos))
+        if nc:
+            self._counts['clamped_angles'] += nc
+        return clamped
 
     def _parse_trajectory(self, msg: JointTrajectory) -> Optional[_Trajectory]:
         idx = self._joint_index(list(msg.joint_names))
@@ -616,10 +635,7 @@ class FlightSimNode(Node):
         stamp = stamp_to_ns(msg.header.stamp)
         if not self._stamp_ok(stamp):
             return None
-        clamped = np.clip(pos, self._lo, self._hi)
-        nc = int(np.count_nonzero(clamped != pos))
-        if nc:
-            self._counts['clamped_angles'] += nc
+        clamped = self._clamped(pos)
         self._last_stamp_ns = stamp
         times = np.array([self._stamp_s(int(stamp + o)) for o in offsets])
         return _Trajectory(stamp, int(stamp + offsets[-1]), self._h_ns, times, clamped, vel)
@@ -643,29 +659,9 @@ class FlightSimNode(Node):
         pos[idx] = p
         vel[idx] = v
         stamp = stamp_to_ns(msg.header.stamp)
-        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
-            self._counts['stamp_backwards'] += 1
+        if not self._stamp_ok(stamp):
             return None
-        # Commands are stamped in simulated time (lockstep, or a CPG on /clock) or, in
-        # realtime pacing only, on the system clock (a CPG on the wall clock). A stamp
-        # further than the lead ahead of that reference and of the newest accepted stamp
-        # is wrong (and would lock every later command out as "stamped backwards"); the
-        # newest stamp keeps a producer that runs ahead steadily (a CPG on the wall clock
-        # rate while lockstep lags) from being cut off.
-        ref = self._sim.k * self._h_ns
-        if self.pacing == 'realtime':
-            wall = time.time_ns()
-            if abs(stamp - wall) < abs(stamp - ref):
-                ref = wall
-        if self._last_stamp_ns is not None:
-            ref = max(ref, self._last_stamp_ns)
-        if stamp > ref + self._max_lead_ns:
-            self._counts['stamp_ahead'] += 1
-            return None
-        clamped = np.clip(pos, self._lo, self._hi)
-        nc = int(np.count_nonzero(clamped != pos))
-        if nc:
-            self._counts['clamped_angles'] += nc
+        clamped = self._clamped(pos)
         self._last_stamp_ns = stamp
         return _Command(stamp, clamped, vel)
 
