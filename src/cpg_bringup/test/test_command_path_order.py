@@ -48,3 +48,24 @@ def test_hermite_interpolated_commands_are_at_least_third_order(interpolation):
     errors, orders = _orders(interpolation)
     assert np.all(orders > 2.8), orders
     assert errors[-1] < 1e-5            # m/s at 1 ms against 0.5 ms
+
+
+def test_the_scenario_names_its_command_path_and_loops_default_to_joint_state():
+    from cpg_bringup.closed_loop import command_path
+    from cpg_controller.scenario import scenario_from_mapping
+    base = {'name': 's', 'duration_s': 1.0}
+    loop = ClosedLoop(scenario=scenario_from_mapping(base))
+    assert loop.options.command_interpolation == 'hold'
+    loop = ClosedLoop(scenario=scenario_from_mapping(dict(base, command_path='trajectory')))
+    assert loop.options.command_interpolation == 'hermite'
+    with command_path('trajectory'):
+        assert ClosedLoop().options.command_interpolation == 'hermite'
+        # a scenario's own path wins over the block's
+        loop = ClosedLoop(scenario=scenario_from_mapping(dict(base, command_path='joint_state')))
+        assert loop.options.command_interpolation == 'hold'
+    assert ClosedLoop().options.command_interpolation == 'hold'
+    with pytest.raises(ValueError, match='command_path'):
+        scenario_from_mapping(dict(base, command_path='spline'))
+    with pytest.raises(ValueError, match='accepted'):
+        with command_path('spline'):
+            pass

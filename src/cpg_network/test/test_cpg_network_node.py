@@ -18,6 +18,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from cpg_network.graph import JOINTS_ONE_SEGMENT  # noqa: E402
 from cpg_network.network import REST_RADIUS_FRACTION, SCALAR_NAMES  # noqa: E402
@@ -260,6 +261,33 @@ def test_lockstep_applies_a_set_at_its_stamp(harness_factory):
     h.spin(0.1)
     assert len(h.cmds) == 20
     assert h.node.network.parameters.sigma == -1.0
+
+
+def test_lockstep_trajectory_sends_each_period_as_one_message(harness_factory):
+    """lockstep_trajectory: one JointTrajectory per promised period, stamped at its start,
+    with the points of every CPG step and the period's end (time_from_start i h), equal
+    to the core's `run` of the same parameters; no JointState goes out."""
+    from cpg_network.network import CpgNetwork
+    h = harness_factory(pacing='lockstep', wait_for_parameters=True, input_timeout_s=5.0,
+                        lockstep_trajectory=True, seed=-1)
+    trajs = []
+    h.probe.create_subscription(JointTrajectory, 'joint_trajectory', trajs.append, RELIABLE)
+    h.wait_matched()
+    p0 = h.node.network.parameters
+    ref = CpgNetwork(h.node.graph, p0)
+    for k in range(3):
+        p = p0.updated(frequency_hz=9.0 + k)
+        h.pub.publish(message_from(p, k * 10_000_000, 0.01))
+        assert h.spin(2.0, lambda: len(trajs) > k)
+        ref.set_parameters(p)
+        pos, vel = ref.run(10, 0.001)
+        m = trajs[k]
+        assert stamp_ns(m) == k * 10_000_000 and list(m.joint_names) == list(JOINTS_ONE_SEGMENT)
+        assert [pt.time_from_start.nanosec for pt in m.points] == [i * 1_000_000 for i in range(11)]
+        np.testing.assert_array_equal([pt.positions for pt in m.points], pos)
+        np.testing.assert_array_equal([pt.velocities for pt in m.points], vel)
+    h.spin(0.1)
+    assert len(trajs) == 3 and h.cmds == []
 
 
 def test_synchronized_ramp_through_the_topic(harness_factory):
