@@ -14,11 +14,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .loop_adapter import N_CORRECTIONS, advance_batch
-from .task import N_OBS, FlightTask, FlightTaskConfig
+from .task import N_OBS, OBS_LIMIT, FlightTask, FlightTaskConfig
 
 
 def _spaces():
-    obs = spaces.Box(-np.inf, np.inf, shape=(N_OBS,), dtype=np.float32)
+    obs = spaces.Box(-OBS_LIMIT, OBS_LIMIT, shape=(N_OBS,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(N_CORRECTIONS,), dtype=np.float32)
     return obs, act
 
