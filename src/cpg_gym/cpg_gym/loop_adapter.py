@@ -84,6 +84,7 @@ class CorrectedController:
         self.inner = controller
         self.correction = np.zeros(N_CORRECTIONS)
         self._settings = controller.settings
+        self._cache = (None, None, None)   # (settings, correction bytes, corrected settings)
         # The frequency the controller holds when the settings say hold_frequency (the
         # correction needs a base to add to; the held value never changes while held).
         st = controller.state
@@ -112,7 +113,11 @@ class CorrectedController:
 
     def update(self, vs: VehicleState) -> CpgCommand:
         c = self.correction
-        self.inner.set_settings(self._corrected_settings(self._settings, c))
+        s, key, corrected = self._cache
+        if s is not self._settings or key != c.tobytes():
+            corrected = self._corrected_settings(self._settings, c)
+            self._cache = (self._settings, c.tobytes(), corrected)
+        self.inner.set_settings(corrected)
         command = self.inner.update(vs)
         if c[3] != 0.0 or c[4] != 0.0:
             command = self._corrected_command(command, c, self._settings)
@@ -276,6 +281,13 @@ class LoopAdapter:
     def vehicle_state(self) -> VehicleState:
         """What the controller sees (NED/FRD, through the odometry round trip)."""
         return self.loop.vehicle_state()
+
+    def body_state(self) -> VehicleState:
+        """The same quantities read from the simulator state directly (NED/FRD; equal to
+        `vehicle_state` to round-off, without the frame round trip's cost)."""
+        x = self.loop.sim.state
+        return VehicleState(t=self.loop.t, position_ned_m=x[0:3], velocity_frd_m_s=x[3:6],
+                            euler_rad=euler_from_state(x), rates_frd_rad_s=x[10:13])
 
     def cpg_phase(self) -> float:
         """The right flap oscillator's phase atan2(x2, x1) [rad]."""

@@ -39,16 +39,18 @@ class FlightTaskConfig:
     Keyword arguments of `gymnasium.make('CpgFlight-v0', ...)` are these fields.
     """
 
-    # The flight every episode starts from: a scenario flown for warmup_s (whole beats).
-    scenario: str = 'beat_feedback_straight'
-    warmup_s: float = 4.4
+    # The flight every episode starts from: a scenario flown for warmup_s (whole beats),
+    # its settings at that time then held. Default: the main flight's straight per-beat
+    # feedback flight just before its turn (synchronized offset ramp on).
+    scenario: str = 'paper_flight'
+    warmup_s: float = 9.9
     config_dir: str | None = None
     # One action per control period (10 ms) or per wingbeat (the ticks of one beat).
     action_period: str = 'control'
     episode_s: float = 10.0
     # Physical size of an action of 1: frequency [Hz], Delta_0, Eq. 20 delta, lead-lag
     # amplitude difference, half the wings' Delta_32 difference [rad].
-    correction_bounds: tuple = (1.0, math.radians(20.0), math.radians(5.0),
+    correction_bounds: tuple = (0.5, math.radians(5.0), math.radians(5.0),
                                 math.radians(5.0), math.radians(10.0))
     # The setpoint envelope (issue 15's minimum envelope) and how long a setpoint holds.
     airspeed_range_m_s: tuple = (5.3, 6.0)
@@ -240,7 +242,7 @@ class FlightTask:
 
     # -- measurements ------------------------------------------------------------------------
     def _sample(self) -> None:
-        vs = self.adapter.vehicle_state()
+        vs = self.adapter.body_state()
         v = vs.velocity_frd_m_s
         self.vs = vs
         self.samples.append((float(np.linalg.norm(v)), vs.climb_rate_m_s,

@@ -169,13 +169,15 @@ def test_wingbeat_action_period_flies_a_beat_per_step():
 
 
 def test_reference_policy_beats_a_random_policy_on_short_episodes():
-    env = gymnasium.make('CpgFlight-v0', episode_s=1.5)
-    ref = [rollout(env, reference_policy(env), seed)['return'] for seed in (0, 1)]
-    rnd = [rollout(env, RandomPolicy(np.random.default_rng(seed)), seed)
-           for seed in (0, 1)]
-    assert min(ref) > max(r['return'] for r in rnd)
-    # The random policy departs (tumbles) within the episode; the controller does not.
-    assert all(r['termination'] for r in rnd)
+    """3-s episodes, seeds 0-2: the controller flies them all; uniform random corrections
+    depart (tumble) within them and lose the termination penalty."""
+    env = gymnasium.make('CpgFlight-v0', episode_s=3.0)
+    seeds = (0, 1, 2)
+    ref = [rollout(env, reference_policy(env), seed) for seed in seeds]
+    rnd = [rollout(env, RandomPolicy(np.random.default_rng(seed)), seed) for seed in seeds]
+    assert not any(r['termination'] for r in ref)
+    assert all(r['termination'].startswith('tumble') for r in rnd)
+    assert min(r['return'] for r in ref) > max(r['return'] for r in rnd)
 
 
 def test_options_are_validated_with_a_reason():
@@ -205,3 +207,14 @@ def test_package_layout_and_pure_core():
             for name in names:
                 assert name.split('.')[0] not in ('rclpy', 'sensor_msgs', 'nav_msgs',
                                                   'cpg_interfaces'), f'{path.name}: {name}'
+
+
+def test_observed_body_state_is_what_the_controller_sees():
+    task = FlightTask(FlightTaskConfig(**SHORT))
+    task.reset(np.random.default_rng(2))
+    for _ in range(7):
+        task.adapter.loop.step_tick()
+    seen, read = task.adapter.vehicle_state(), task.adapter.body_state()
+    for name in ('position_ned_m', 'velocity_frd_m_s', 'euler_rad', 'rates_frd_rad_s'):
+        assert np.allclose(getattr(seen, name), getattr(read, name), rtol=0, atol=1e-12), name
+    assert seen.climb_rate_m_s == pytest.approx(read.climb_rate_m_s, abs=1e-12)
