@@ -131,6 +131,7 @@ def test_vector_entry_point_matches_single_envs():
     rng = np.random.default_rng(5)
     actions = rng.uniform(-0.2, 0.2, (12, n, N_CORRECTIONS)).astype(np.float32)
     obs, _ = venv.reset(seed=20)
+    assert np.array_equal(reference_policy(venv)(obs), np.zeros((n, N_CORRECTIONS)))
     rows = [obs]
     for a in actions:
         obs, rewards, terminated, truncated, _ = venv.step(a)
@@ -218,3 +219,9 @@ def test_observed_body_state_is_what_the_controller_sees():
     for name in ('position_ned_m', 'velocity_frd_m_s', 'euler_rad', 'rates_frd_rad_s'):
         assert np.allclose(getattr(seen, name), getattr(read, name), rtol=0, atol=1e-12), name
     assert seen.climb_rate_m_s == pytest.approx(read.climb_rate_m_s, abs=1e-12)
+
+
+def test_arrows_run_one_way_nothing_below_imports_cpg_gym():
+    for package in ('cpg_bringup', 'cpg_controller', 'cpg_flight_sim', 'cpg_network'):
+        for path in (ROOT / 'src' / package / package).rglob('*.py'):
+            assert 'cpg_gym' not in path.read_text(), f'{path} imports up a layer'
