@@ -48,7 +48,7 @@ class CpgFlightEnv(gymnasium.Env):
             raise RuntimeError('step() after the episode ended: call reset()')
         task = self.task
         task.begin_step(action)
-        advance_batch([task.adapter], task.ticks_per_step, lambda i, k: task.on_tick())
+        advance_batch([task.adapter], task.ticks_per_step, lambda i, x, event: task.on_tick(x, event))
         return task.end_step()
 
 
@@ -113,7 +113,7 @@ class CpgFlightVectorEnv(VectorEnv):
                 task.begin_step(actions[i])
                 flying.append(task.adapter)
         ticks = self.tasks[0].ticks_per_step
-        advance_batch(flying, ticks, lambda i, k: self.tasks[i].on_tick())
+        advance_batch(flying, ticks, lambda i, x, event: self.tasks[i].on_tick(x, event))
         for i, task in enumerate(self.tasks):
             if flying[i] is None:
                 continue

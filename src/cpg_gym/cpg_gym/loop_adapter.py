@@ -282,10 +282,11 @@ class LoopAdapter:
         """What the controller sees (NED/FRD, through the odometry round trip)."""
         return self.loop.vehicle_state()
 
-    def body_state(self) -> VehicleState:
-        """The same quantities read from the simulator state directly (NED/FRD; equal to
-        `vehicle_state` to round-off, without the frame round trip's cost)."""
-        x = self.loop.sim.state
+    def body_state(self, state: np.ndarray | None = None) -> VehicleState:
+        """The controller's quantities read from a simulator state (default: the loop's
+        now) directly, NED/FRD; equal to `vehicle_state` to round-off, without the frame
+        round trip's cost."""
+        x = self.loop.sim.state if state is None else state
         return VehicleState(t=self.loop.t, position_ned_m=x[0:3], velocity_frd_m_s=x[3:6],
                             euler_rad=euler_from_state(x), rates_frd_rad_s=x[10:13])
 
@@ -319,15 +320,20 @@ def state_with_perturbation(base: np.ndarray, du_body=(0.0, 0.0, 0.0),
 def advance_batch(adapters, n_ticks: int, on_tick) -> None:
     """Advance each adapter's loop by up to n_ticks control ticks.
 
-    on_tick(i, k) is called after tick k of vehicle i; it returns True to stop that vehicle
-    (an ended episode). This is the one place where loops are stepped: the batched runner
-    replaces this body (all vehicles' ticks in one compiled call, on_tick on the results).
+    on_tick(i, state, event) is called after each tick of vehicle i with the simulator's
+    (13,) state and its terminal event message (None: flying); it returns True to stop that
+    vehicle (its episode or its step ended). None entries are skipped. This is the one
+    place where loops are stepped: the batched runner replaces this body (every vehicle's
+    ticks in one compiled call, then on_tick over the states it recorded per tick; a
+    vehicle stopped early may have flown on, its later ticks are not reported).
     """
     for i, adapter in enumerate(adapters):
         if adapter is None:
             continue
         loop = adapter.loop
-        for k in range(n_ticks):
+        for _ in range(n_ticks):
             loop.step_tick()
-            if on_tick(i, k) or loop.event is not None:
+            event = loop.event
+            if on_tick(i, loop.sim.state, None if event is None else event.message) \
+                    or event is not None:
                 break

@@ -181,7 +181,8 @@ class FlightTask:
                 raise RuntimeError(f'the lead-in flight ended ({self.adapter.event_message})')
         self.start_tick = self.adapter.loop.tick
         self.ticks = 0
-        self._sample()
+        self.event = None
+        self._sample(self.adapter.sim_state)
         return self.observation()
 
     def _draw_setpoint(self) -> np.ndarray:
@@ -207,11 +208,13 @@ class FlightTask:
         self.adapter.set_correction(a * self.bounds)
         self.step_ticks = 0
 
-    def on_tick(self) -> bool:
-        """After one tick: sample, check termination; True ends the step."""
+    def on_tick(self, state: np.ndarray, event: str | None = None) -> bool:
+        """After one tick, the simulator's state and terminal event (None: flying):
+        sample, check termination; True ends the step."""
         self.ticks += 1
         self.step_ticks += 1
-        self._sample()
+        self.event = event
+        self._sample(state)
         if self.ticks >= self.next_change_tick and self.fixed is None:
             self.setpoint = self._draw_setpoint()
             self.next_change_tick = self.ticks + self._draw_hold()
@@ -241,8 +244,8 @@ class FlightTask:
         return self.observation(), float(reward), terminated, truncated, info
 
     # -- measurements ------------------------------------------------------------------------
-    def _sample(self) -> None:
-        vs = self.adapter.body_state()
+    def _sample(self, state: np.ndarray) -> None:
+        vs = self.adapter.body_state(state)
         v = vs.velocity_frd_m_s
         self.vs = vs
         self.samples.append((float(np.linalg.norm(v)), vs.climb_rate_m_s,
@@ -255,9 +258,8 @@ class FlightTask:
         return np.mean(np.array(self.samples), axis=0)
 
     def _termination(self) -> str:
-        event = self.adapter.event_message
-        if event is not None:
-            return event
+        if self.event is not None:
+            return self.event
         vs = self.vs
         if not vs.is_finite():
             return 'non-finite state'
