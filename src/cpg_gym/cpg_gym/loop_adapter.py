@@ -9,7 +9,8 @@ What is touched, and why:
 
 * `ClosedLoop(...)` built from `config/` as `cpg_bringup.main_job.fly_in_process` builds it
   (controller settings from `flight_controller.yaml`, the CPG from `cpg_network.yaml`, the
-  vehicle from `vehicle.yaml`) and flown through a scenario's warm-up once (`WarmStart`).
+  vehicle from `vehicle.yaml`) and flown through a scenario's warm-up once (`WarmStart`);
+  the episodes' loops take its `LoopOptions`, so they fly the scenario's command path.
 * `loop.controller` is replaced by a `CorrectedController`, which ClosedLoop calls as it
   calls its FlightController (`set_settings`, `update`, `state`). It adds the policy's
   corrections to the CPG parameters the controller sets (below). This is the hook: no
@@ -44,7 +45,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from cpg_bringup.closed_loop import ClosedLoop
+from cpg_bringup.closed_loop import ClosedLoop, LoopOptions
 from cpg_controller.controller import (ControllerSettings, CpgCommand, FlightController,
                                        VehicleState, wrap_angle)
 from cpg_flight_sim.frames import quat_from_euler
@@ -170,6 +171,7 @@ class WarmStart:
     state: the simulator's (13,) state [p_w NED, v_b FRD, q body->world, omega_b];
     cpg, controller: the CPG network and controller at that instant (copied per episode);
     settings: the controller settings in force there (held fixed during an episode);
+    options: the loop's options (its command path: the scenario's, kept for the episodes);
     ticks_per_beat: control ticks in one wingbeat at the settings' frequency.
     """
 
@@ -177,6 +179,7 @@ class WarmStart:
     cpg: object
     controller: FlightController
     settings: ControllerSettings
+    options: LoopOptions
     control_period_s: float
     ticks_per_beat: int
     config_dir: str
@@ -226,7 +229,8 @@ def warm_start(config_dir: str, scenario: str, warmup_s: float) -> WarmStart:
                              f'({loop.event.message})')
     return WarmStart(state=loop.sim.state, cpg=loop.cpg.copy(),
                      controller=copy.deepcopy(loop.controller),
-                     settings=sc.settings_at(loop.t, settings), control_period_s=period,
+                     settings=sc.settings_at(loop.t, settings), options=loop.options,
+                     control_period_s=period,
                      ticks_per_beat=ticks_per_beat, config_dir=str(cdir), scenario=str(path),
                      warmup_s=loop.t)
 
@@ -241,7 +245,7 @@ class LoopAdapter:
         self.warm = warm
         self.correct = correct
         self.loop = ClosedLoop(scenario=None, settings=warm.settings, vehicle=vehicle,
-                               network=warm.cpg.copy())
+                               network=warm.cpg.copy(), options=warm.options)
         self._flap = self.loop.cpg.joint_names.index('right_flap')
         self.controller: CorrectedController | None = None
 

@@ -225,3 +225,9 @@ def test_arrows_run_one_way_nothing_below_imports_cpg_gym():
     for package in ('cpg_bringup', 'cpg_controller', 'cpg_flight_sim', 'cpg_network'):
         for path in (ROOT / 'src' / package / package).rglob('*.py'):
             assert 'cpg_gym' not in path.read_text(), f'{path} imports up a layer'
+
+
+def test_episodes_fly_the_warm_start_scenarios_command_path():
+    task = FlightTask(FlightTaskConfig(**SHORT))
+    assert task.adapter.loop.options == task.warm.options
+    assert task.warm.options.command_interpolation == 'hermite'   # paper_flight: trajectory
