@@ -2,8 +2,9 @@
 
 Prints one JSON line: env-steps per second (all vehicles) of wall time and of this
 process's CPU time (the machine may be shared: the load average is printed too), simulated
-seconds per wall second, for `--num-envs` vehicles stepped by the reference policy (zero corrections; the
-vehicles fly their episodes, ended ones are reset in the steps that follow).
+seconds per wall second, for `--num-envs` vehicles stepped by the reference policy (zero
+corrections; the vehicles fly their episodes, ended ones are reset in the steps that
+follow).
 """
 from __future__ import annotations
 

@@ -7,8 +7,8 @@ fly the same `FlightTask`s; docs/gym.md has the action, observation, reward and 
 """
 from __future__ import annotations
 
-import numpy as np
 import gymnasium
+import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -48,7 +48,8 @@ class CpgFlightEnv(gymnasium.Env):
             raise RuntimeError('step() after the episode ended: call reset()')
         task = self.task
         task.begin_step(action)
-        advance_batch([task.adapter], task.ticks_per_step, lambda i, x, event: task.on_tick(x, event))
+        advance_batch([task.adapter], task.ticks_per_step,
+                      lambda i, x, event: task.on_tick(x, event))
         return task.end_step()
 
 
