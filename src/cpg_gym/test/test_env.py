@@ -59,9 +59,9 @@ def test_resets_randomize_the_initial_state_within_the_configured_bounds():
         task.reset(np.random.default_rng(seed))
         starts.append(task.adapter.sim_state)
     starts = np.array(starts)
-    # The lead-in (< 1 beat, random phase) moves the state along the orbit after the
-    # perturbation, so each start differs, and none is the warm state itself.
-    assert len({s.tobytes() for s in starts}) == 6
+    # Perturbed, then up to a beat of lead-in (a random phase): every start differs, from
+    # the warm state too, and stays near it (100 m up, within a beat's swing of velocity).
+    assert len({s.tobytes() for s in starts} | {task.warm.state.tobytes()}) == 7
     assert np.all(np.abs(starts[:, 2] + config.initial_altitude_m) < 1.0)
     assert np.all(np.linalg.norm(starts[:, 3:6] - warm_v, axis=1) < 2.0)
 
@@ -87,8 +87,8 @@ def test_zero_action_is_the_controller_bit_for_bit():
     assert np.array_equal(task.adapter.loop.cpg.state, bare.loop.cpg.state)
 
 
-@pytest.mark.parametrize('index,sign', [(0, 1.0), (1, 1.0), (2, 1.0), (3, 1.0), (4, 1.0)])
-def test_each_action_channel_moves_its_cpg_parameter_by_its_bound(index, sign):
+@pytest.mark.parametrize('index', range(N_CORRECTIONS))
+def test_each_action_channel_moves_its_cpg_parameter_by_its_bound(index):
     config = FlightTaskConfig(**SHORT)
     task = FlightTask(config)
     task.reset(np.random.default_rng(0), setpoint=(5.6, 0.0, 0.0))
@@ -97,7 +97,7 @@ def test_each_action_channel_moves_its_cpg_parameter_by_its_bound(index, sign):
     base = task.adapter.controller.update(loop.vehicle_state())
     task.reset(np.random.default_rng(0), setpoint=(5.6, 0.0, 0.0))
     a = np.zeros(N_CORRECTIONS)
-    a[index] = sign * 0.5
+    a[index] = 0.5
     task.begin_step(a)
     moved = task.adapter.controller.update(loop.vehicle_state())
     b = 0.5 * config.correction_bounds[index]
