@@ -8,6 +8,9 @@ STAMP_VENV := $(VENV)/.requirements-installed
 STAMP_BUILD := install/.build-stamp
 SOURCES := $(shell find src -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' -o -name '*.txt' -o -name '*.cfg' -o -name '*.yaml' \) -not -path '*/__pycache__/*' 2>/dev/null)
 ENV := source ./env.sh >/dev/null &&
+# src/tf2_msgs stands in for the tf2_msgs package the PyPI wheels lack; a ROS prefix that
+# has its own is used instead.
+SKIP_PKGS := $(if $(wildcard $(VENV)/share/tf2_msgs/msg/TFMessage.msg),--packages-skip tf2_msgs,)
 PYTEST_ARGS ?=
 
 .PHONY: build venv run test bench test-faults lock clean help
@@ -30,7 +33,7 @@ build: $(STAMP_BUILD)
 $(STAMP_BUILD): $(STAMP_VENV) $(SOURCES)
 	@mkdir -p build
 	@export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" && source $(VENV)/bin/activate && \
-	  flock build/.colcon.lock colcon --log-base log build --symlink-install \
+	  flock build/.colcon.lock colcon --log-base log build --symlink-install $(SKIP_PKGS) \
 	    --event-handlers console_cohesion- summary+ status- terminal_title- \
 	    --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$(CURDIR)/$(VENV)/bin/python" \
 	    2>&1 | tail -n 5
