@@ -21,6 +21,9 @@ Topics (relative names):
   the c.g. ``wingtips`` (geometry_msgs/PoseArray, ``base_link``): poses[0] right tip,
   poses[1] left tip (orientation identity); ``wingtips_world`` the same in ``odom``.
   All reliable depth 100 (so best-effort and reliable subscribers both match).
+* pub ``robot_description`` (latched URDF), ``/tf`` (odom -> base_link -> wing links),
+  ``joint_states``, ``aero_wrench_right``/``aero_wrench_left`` (each wing's share of
+  ``aero_wrench``), at ``tf_rate_hz``: :mod:`cpg_flight_sim.robot_state`.
 * pub ``/clock`` (rosgraph_msgs/Clock, best-effort depth 1 as rclpy's TimeSource
   subscribes), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 * sub ``joint_trajectory`` (trajectory_msgs/JointTrajectory), lockstep only: a stretch of
@@ -92,6 +95,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import frames
 from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
                      load_vehicle_config, VehicleConfig)
+from .robot_state import RobotStatePublisher
 from .simulator import ImuNoise, Simulator
 from .timing import LatencyHistogram
 
@@ -100,7 +104,7 @@ COMMAND_TOPIC = 'joint_commands'
 WAIT_PUBLISH_S = 0.02   # lockstep: a wait longer than this (wall) publishes odom/imu/clock for t
 WAIT_REPUBLISH_S = 0.5  # ... and republishes them this often (wall) while the wait lasts
 
-PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock')
+PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock', 'tf')
 REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
            'actuator_rate_limit_rad_s', 'imu_gyro_noise_std_rad_s', 'imu_accel_noise_std_m_s2',
            'noise_seed', 'initial_position_ned_m', 'initial_velocity_body_m_s',
@@ -218,6 +222,8 @@ class FlightSimNode(Node):
         self._pub_tips_w = pub(PoseArray, 'wingtips_world', state_qos)
         self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
+        self._robot = RobotStatePublisher(pub, state_qos, self._world_frame, self._body_frame)
+        self._robot.set_vehicle(self._sim.config)
         self.published_counts = count_publications(self)
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                              reliable_cmd)
@@ -275,7 +281,9 @@ class FlightSimNode(Node):
                                                                        'imu'),
                                     ('wrench_rate_hz', 100.0, 'aero_wrench'),
                                     ('wingtips_rate_hz', 100.0, 'wingtips, wingtips_world'),
-                                    ('clock_rate_hz', 100.0, '/clock')):
+                                    ('clock_rate_hz', 100.0, '/clock'),
+                                    ('tf_rate_hz', 100.0, '/tf, joint_states, '
+                                     'aero_wrench_right, aero_wrench_left')):
             d(name, default, _float_desc(
                 f'publish rate of {what} in simulated time [Hz]; 0 = off; 1/(rate h) must be '
                 'a whole number', 0.0, 1e5))
@@ -453,6 +461,8 @@ class FlightSimNode(Node):
         self._names = JOINT_NAMES_TWO_SEGMENT if self._two else JOINT_NAMES
         self._index = {n: i for i, n in enumerate(self._names)}
         self._lo, self._hi = cfg.joints.arrays()
+        if getattr(self, '_robot', None) is not None:
+            self._robot.set_vehicle(self._sim.config)
         self._reset_run()
 
     def _reset_run(self):
@@ -924,6 +934,9 @@ class FlightSimNode(Node):
         stamp = ns_to_stamp(k * self._h_ns)
         if stream == 'clock':
             self._pub_clock.publish(ClockMsg(clock=stamp))
+            return
+        if stream == 'tf':
+            self._robot.publish(stamp, sim)
             return
         if stream == 'odom':
             p, q, v, w = frames.state_to_enu_flu(sim._x)

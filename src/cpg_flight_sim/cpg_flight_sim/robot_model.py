@@ -35,7 +35,7 @@ offset's lateral distance, so the roots sit on its surface.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Dict, List, Optional, Sequence, Tuple
 import xml.etree.ElementTree as ET
@@ -46,7 +46,7 @@ from scipy.spatial.transform import Rotation
 from .params import JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT, VehicleConfig
 
 __all__ = ['Joint', 'RobotModel', 'robot_model', 'vehicle_urdf', 'parse_urdf',
-           'BASE_LINK', 'WING_LINKS']
+           'joint_positions_by_name', 'BASE_LINK', 'WING_LINKS']
 
 BASE_LINK = 'base_link'
 #: The chord link of each wing (the one the aerodynamic force arrows hang on).
@@ -75,6 +75,14 @@ def _rpy_matrix(rpy) -> np.ndarray:
     return Rotation.from_euler('ZYX', [rpy[2], rpy[1], rpy[0]]).as_matrix()
 
 
+def _qmul(a, b):
+    """Hamilton product of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
 def _axis_angle(axis, angle: float) -> np.ndarray:
     a = np.asarray(axis, dtype=float)
     return Rotation.from_rotvec(a / np.linalg.norm(a) * angle).as_matrix()
@@ -85,15 +93,17 @@ class RobotModel:
     """Links with visuals, joints in tree order (each parent before its children)."""
 
     name: str
+    base_link: str
     joints: Tuple[Joint, ...]
     visuals: Dict[str, Tuple[Tuple[str, Tuple[float, ...], Tuple[float, ...], Tuple[float, ...]],
                              ...]]
     mass_kg: float
     inertia_flu: Tuple[Tuple[float, float, float], ...]
+    _quat_cache: Optional[list] = field(default=None, compare=False, repr=False)
 
     @property
     def links(self) -> List[str]:
-        return [BASE_LINK] + [j.child for j in self.joints]
+        return [self.base_link] + [j.child for j in self.joints]
 
     @property
     def actuated_joints(self) -> List[str]:
@@ -114,10 +124,30 @@ class RobotModel:
             out.append((j.parent, j.child, np.asarray(j.xyz, dtype=float), r))
         return out
 
+    def joint_transforms_quat(self, positions: Dict[str, float]
+                              ) -> List[Tuple[str, str, Tuple[float, float, float],
+                                              Tuple[float, float, float, float]]]:
+        """As :meth:`joint_transforms`, the rotation as a unit quaternion (x, y, z, w), in
+        plain floats (no matrix per joint: this runs at the /tf rate in the simulator)."""
+        if self._quat_cache is None:
+            object.__setattr__(self, '_quat_cache', [
+                (j, tuple(Rotation.from_euler('ZYX', [j.rpy[2], j.rpy[1], j.rpy[0]]).as_quat()),
+                 tuple(np.asarray(j.axis, float) / np.linalg.norm(j.axis)))
+                for j in self.joints])
+        out = []
+        for j, q0, ax in self._quat_cache:
+            q = q0
+            if j.kind == 'revolute':
+                h = 0.5 * float(positions.get(j.mimic or j.name, 0.0))
+                s_, c_ = math.sin(h), math.cos(h)
+                q = _qmul(q0, (ax[0] * s_, ax[1] * s_, ax[2] * s_, c_))
+            out.append((j.parent, j.child, j.xyz, q))
+        return out
+
     def link_poses(self, positions: Dict[str, float]
                    ) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
         """Pose (p, R) of every link in base_link (FLU) at the given joint angles."""
-        poses = {BASE_LINK: (np.zeros(3), np.eye(3))}
+        poses = {self.base_link: (np.zeros(3), np.eye(3))}
         for parent, child, t, r in self.joint_transforms(positions):
             p0, r0 = poses[parent]
             poses[child] = (p0 + r0 @ t, r0 @ r)
@@ -148,8 +178,9 @@ def _visual_strips(cfg: VehicleConfig, side: int):
     return out
 
 
-def robot_model(cfg: VehicleConfig) -> RobotModel:
-    """The vehicle's kinematic tree and visuals from its configuration (see module doc)."""
+def robot_model(cfg: VehicleConfig, base_link: str = BASE_LINK) -> RobotModel:
+    """The vehicle's kinematic tree and visuals from its configuration (see module doc);
+    ``base_link``: the name of the body link (the simulator's ``body_frame_id``)."""
     w = cfg.vehicle.wing
     lim = cfg.joints
     d = np.asarray(w.root_offset_m, dtype=float)        # right root, FRD
@@ -159,7 +190,7 @@ def robot_model(cfg: VehicleConfig) -> RobotModel:
     for side, name in ((1, 'right'), (-1, 'left')):
         root = (float(d[0]), float(-side * d[1]), float(-d[2]))   # FLU (left: mirrored)
         sp, ll, fl = f'{name}_stroke_plane', f'{name}_lead_lag', f'{name}_flap_link'
-        joints.append(Joint(f'{name}_wing_root', 'fixed', BASE_LINK, sp, xyz=root,
+        joints.append(Joint(f'{name}_wing_root', 'fixed', base_link, sp, xyz=root,
                             rpy=(0.0, -w.stroke_plane_angle_rad, 0.0)))
         joints.append(Joint(f'{name}_lead_lag', 'revolute', sp, ll,
                             axis=(0.0, 0.0, float(side)), lower=kinds['lead_lag'][0],
@@ -181,13 +212,14 @@ def robot_model(cfg: VehicleConfig) -> RobotModel:
     visuals = {}
     radius = max(abs(float(d[1])), 0.005)
     length = max(0.5 * w.span_m, 4.0 * radius)
-    visuals[BASE_LINK] = (('cylinder', (0.0, 0.0, 0.0), (0.0, math.pi / 2, 0.0),
+    visuals[base_link] = (('cylinder', (0.0, 0.0, 0.0), (0.0, math.pi / 2, 0.0),
                            (radius, length)),)
     for side in (1, -1):
         visuals.update(_visual_strips(cfg, side))
     flip = np.diag([1.0, -1.0, -1.0])
     inertia = flip @ cfg.vehicle.inertia @ flip
-    return RobotModel(name='cpg_flapping_wing', joints=tuple(joints), visuals=visuals,
+    return RobotModel(name='cpg_flapping_wing', base_link=base_link, joints=tuple(joints),
+                      visuals=visuals,
                       mass_kg=float(cfg.vehicle.mass_kg),
                       inertia_flu=tuple(tuple(float(v) for v in row) for row in inertia))
 
@@ -196,9 +228,9 @@ def _fmt(values: Sequence[float]) -> str:
     return ' '.join(f'{float(v):.12g}' for v in values)
 
 
-def vehicle_urdf(cfg: VehicleConfig) -> str:
+def vehicle_urdf(cfg: VehicleConfig, base_link: str = BASE_LINK) -> str:
     """The URDF text of the vehicle of ``cfg`` (what ``robot_description`` carries)."""
-    m = robot_model(cfg)
+    m = robot_model(cfg, base_link)
     robot = ET.Element('robot', name=m.name)
     colors = {BASE_LINK: ('body', '0.35 0.35 0.4 1'), 'right': ('right_wing', '0.85 0.2 0.2 0.85'),
               'left': ('left_wing', '0.2 0.45 0.85 0.85')}
@@ -207,7 +239,7 @@ def vehicle_urdf(cfg: VehicleConfig) -> str:
         ET.SubElement(mat, 'color', rgba=rgba)
     for link in m.links:
         el = ET.SubElement(robot, 'link', name=link)
-        if link == BASE_LINK:
+        if link == m.base_link:
             inertial = ET.SubElement(el, 'inertial')
             ET.SubElement(inertial, 'origin', xyz='0 0 0', rpy='0 0 0')
             ET.SubElement(inertial, 'mass', value=f'{m.mass_kg:.12g}')
@@ -215,7 +247,7 @@ def vehicle_urdf(cfg: VehicleConfig) -> str:
             ET.SubElement(inertial, 'inertia', ixx=f'{i[0][0]:.12g}', ixy=f'{i[0][1]:.12g}',
                           ixz=f'{i[0][2]:.12g}', iyy=f'{i[1][1]:.12g}', iyz=f'{i[1][2]:.12g}',
                           izz=f'{i[2][2]:.12g}')
-        material = (colors[BASE_LINK][0] if link == BASE_LINK
+        material = (colors[BASE_LINK][0] if link == m.base_link
                     else colors['right' if link.startswith('right') else 'left'][0])
         for shape, xyz, rpy, size in m.visuals.get(link, ()):
             vis = ET.SubElement(el, 'visual')
@@ -317,7 +349,8 @@ def parse_urdf(text: str) -> RobotModel:
         g = {k: float(i.get(k, 0.0)) for k in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')}
         inertia = ((g['ixx'], g['ixy'], g['ixz']), (g['ixy'], g['iyy'], g['iyz']),
                    (g['ixz'], g['iyz'], g['izz']))
-    return RobotModel(name=root.get('name', ''), joints=tuple(ordered), visuals=visuals,
+    return RobotModel(name=root.get('name', ''), base_link=roots[0], joints=tuple(ordered),
+                      visuals=visuals,
                       mass_kg=mass, inertia_flu=inertia)
 
 
