@@ -27,6 +27,7 @@ setup(
             'rclpy_pingpong = cpg_bringup.pingpong:main',
             'cpg_trim = cpg_bringup.trim:main',
             'cpg_param = cpg_bringup.param_cli:main',
+            'live_view = cpg_bringup.live_view:main',
         ],
     },
 )

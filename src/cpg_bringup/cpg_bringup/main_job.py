@@ -33,7 +33,8 @@ NODES = (('cpg_flight_sim', 'flight_sim_node'), ('cpg_network', 'cpg_network_nod
          ('cpg_controller', 'flight_controller_node'), ('cpg_bringup', 'recorder_node'))
 RECORDED = ('/joint_commands', '/joint_trajectory', '/cpg_parameters', '/cpg_state', '/odom', '/imu',
             '/aero_wrench', '/clock', '/wingtips', '/wingtips_world', '/flight_mode',
-            '/diagnostics')
+            '/diagnostics', '/tf', '/robot_description', '/joint_states',
+            '/aero_wrench_right', '/aero_wrench_left')
 
 
 class JobError(RuntimeError):
@@ -75,10 +76,24 @@ def command_path_of(scenario) -> str:
     return scenario.command_path or default_command_path()
 
 
-def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
-    """The four processes of the run, in start order."""
+def node_specs(scenario, scenario_file, config_dir, run_dir, live=None) -> list:
+    """The four processes of the run, in start order, and the live view (or None).
+
+    live: None, or {'port': N, 'slow_motion': r or None}: with slow_motion, the simulator
+    paces to the wall clock at real_time_factor r and the CPG follows /clock."""
     cfg = config_dir
-    return [
+    live = live or {}
+    slow = live.get('slow_motion')
+    sim_pacing = {'pacing': 'lockstep'} if not slow else {
+        # /clock at every step, so the CPG (on /clock) sends a command per step; the
+        # watchdog given the wall time a few steps take at this factor.
+        'pacing': 'realtime', 'real_time_factor': float(slow), 'clock_rate_hz': 1000.0,
+        'command_timeout_s': max(0.1, 0.02 / float(slow))}
+    cpg_pacing = ({'pacing': 'lockstep', 'wait_for_parameters': True,
+                   'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
+                   'lockstep_trajectory': command_path_of(scenario) == 'trajectory'}
+                  if not slow else {'pacing': 'clock', 'use_sim_time': True})
+    specs = [
         NodeSpec('cpg_bringup', 'recorder_node', name='recorder',
                  params_files=[_config_file(cfg, 'recorder.yaml')],
                  parameters={'output': str(run_dir / 'recording'),
@@ -86,10 +101,9 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
                  stop_order=100),
         NodeSpec('cpg_flight_sim', 'flight_sim_node', name='flight_sim',
                  params_files=[_config_file(cfg, 'flight_sim.yaml')],
-                 parameters=dict({'pacing': 'lockstep',
-                                  'vehicle_config': _config_file(cfg, 'vehicle.yaml'),
+                 parameters=dict({'vehicle_config': _config_file(cfg, 'vehicle.yaml'),
                                   'required_subscribers': SIM_SUBSCRIBERS},
-                                 **_initial_state_parameters(scenario)),
+                                 **sim_pacing, **_initial_state_parameters(scenario)),
                  stop_order=2),
         NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
                  params_files=[_config_file(cfg, 'cpg_network.yaml')],
@@ -97,22 +111,29 @@ def node_specs(scenario, scenario_file, config_dir, run_dir) -> list:
                  # can pass 1 s, and the CPG would then run on by the wall clock and the
                  # flight would stop being deterministic; the main job's stall timeout
                  # reports a dead loop instead.
-                 parameters={'pacing': 'lockstep', 'wait_for_parameters': True,
-                             'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
-                             'lockstep_trajectory': command_path_of(scenario) == 'trajectory'},
+                 parameters=cpg_pacing,
                  stop_order=1),
         NodeSpec('cpg_controller', 'flight_controller_node', name='flight_controller',
                  params_files=[_config_file(cfg, 'flight_controller.yaml')],
                  parameters={'scenario_file': str(scenario_file), 'use_sim_time': True},
                  stop_order=0),
     ]
+    view = None
+    if live:
+        view = NodeSpec('cpg_bringup', 'live_view', name='live_view',
+                        parameters={'port': int(live.get('port', LIVE_PORT)),
+                                    'host': live.get('host', '127.0.0.1')},
+                        stop_order=50)
+    return specs, view
 
 
 # The simulator starts the flight only once these readers have matched (the controller
 # and the recorder on odom, the recorder on the rest) and its command input has matched
 # the CPG, so the recording holds t = 0 and the CPG's first commands are not lost.
 SIM_SUBSCRIBERS = ['odom=2', 'imu=1', 'aero_wrench=1', 'wingtips=1', 'wingtips_world=1',
-                   '/clock=1', 'joint_commands=1']
+                   '/clock=1', 'joint_commands=1', '/tf=1', 'joint_states=1',
+                   'aero_wrench_right=1', 'aero_wrench_left=1']
+LIVE_PORT = 8765
 LOCKSTEP_INPUT_TIMEOUT_S = 20.0
 INTERRUPTED = 'interrupted (Ctrl-C)'
 # Topics of the CPG and the controller the graph must show before the simulator starts.
@@ -132,6 +153,11 @@ PRESET_TOPICS = [
     '/wingtips_world=geometry_msgs/msg/PoseArray',
     '/clock=rosgraph_msgs/msg/Clock@best_effort',
     '/flight_mode=std_msgs/msg/String@transient_local',
+    '/tf=tf2_msgs/msg/TFMessage',
+    '/robot_description=std_msgs/msg/String@transient_local',
+    '/joint_states=sensor_msgs/msg/JointState',
+    '/aero_wrench_right=geometry_msgs/msg/WrenchStamped',
+    '/aero_wrench_left=geometry_msgs/msg/WrenchStamped',
 ]
 
 
@@ -213,17 +239,27 @@ def _flatten_keys(params: dict, prefix: str = ''):
             yield f'{prefix}{key}'
 
 
-def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s):
-    """Run the four nodes until /clock passes the scenario's duration (or the simulator
-    reports a terminal event). Returns (wall seconds, simulated seconds reached, the
-    simulator's terminal event or '')."""
+def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s,
+                 live=None):
+    """Run the four nodes (and the live view, see node_specs) until /clock passes the
+    scenario's duration (or the simulator reports a terminal event). Returns (wall seconds,
+    simulated seconds reached, the simulator's terminal event or '')."""
     from .analysis.progress import ProgressBar
     env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    recorder, sim, cpg, controller = node_specs(scenario, scenario_file, config_dir, run_dir)
+    (recorder, sim, cpg, controller), view = node_specs(scenario, scenario_file, config_dir,
+                                                       run_dir, live)
     with Launcher(run_dir, env=env) as launcher:
         launcher.start(recorder)
+        if view is not None:
+            launcher.start(view)
         with launcher.graph() as g:
             launcher.wait_until(lambda: g.has_node('/recorder'), 20.0, 'the recorder to start')
+            if view is not None:
+                launcher.wait_until(lambda: g.has_node('/live_view'), 20.0,
+                                    'the live view to start')
+                print(f'live view: ws://{view.parameters["host"]}:{view.parameters["port"]}'
+                      '  (Foxglove: Open connection -> Foxglove WebSocket; layout '
+                      'config/foxglove_layout.json)', flush=True)
             # The CPG and the controller first, the simulator (which starts the flight,
             # once its readers have matched) last: the recording holds every message.
             launcher.start(cpg)
@@ -238,7 +274,7 @@ def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeou
         t_wall = time.monotonic()
         last_progress, last_t = t_wall, -1.0
         try:
-            for spec in (recorder, sim, cpg, controller):
+            for spec in (recorder, sim, cpg, controller) + ((view,) if view else ()):
                 unknown = watch.unknown_parameters(spec, check=launcher.check)
                 if unknown is None:
                     print(f'warning: {spec.name} did not list its parameters within 30 s; '
@@ -368,6 +404,14 @@ def main(argv=None) -> int:
                         help='skip the in-process flight and the deviation check')
     parser.add_argument('--stall-timeout', type=float, default=30.0,
                         help='wall seconds without simulated progress before giving up')
+    parser.add_argument('--live', action='store_true',
+                        help='also start live_view: the flight in the Foxglove app, live')
+    parser.add_argument('--live-port', type=int, default=LIVE_PORT,
+                        help=f'port of the live view (default {LIVE_PORT}, bound to 127.0.0.1)')
+    parser.add_argument('--slow-motion', type=float, default=None, metavar='FACTOR',
+                        help='with --live: pace the simulator to the wall clock at this '
+                        'real-time factor (e.g. 0.1 shows the 9-Hz wingbeat at 0.9 Hz); '
+                        'not deterministic, unlike the default lockstep')
     args = parser.parse_args(argv)
     try:
         return _main(args)
@@ -389,6 +433,13 @@ def _main(args) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise JobError(f'--domain-id {args.domain_id}: ROS_DOMAIN_ID must be 0-232 '
                        '(Fast DDS maps it to UDP ports)')
+    if not 1 <= args.live_port <= 65535:
+        raise JobError(f'--live-port {args.live_port}: a TCP port is 1-65535')
+    if args.slow_motion is not None and not (args.live and 0.0 < args.slow_motion <= 1.0):
+        raise JobError(f'--slow-motion {args.slow_motion}: give a real-time factor in '
+                       '(0, 1] together with --live')
+    live = ({'port': args.live_port, 'slow_motion': args.slow_motion} if args.live
+            else None)
     scenario_file = scenario_path(args.scenario, config_dir)
     try:
         scenario = load_scenario(scenario_file)
@@ -400,7 +451,7 @@ def _main(args) -> int:
     # The controller's file is checked before anything starts (a node would silently
     # ignore an unknown name and fly its default).
     controller_settings_from_params_file(_config_file(config_dir, 'flight_controller.yaml'))
-    for package, exe in NODES:
+    for package, exe in NODES + ((('cpg_bringup', 'live_view'),) if args.live else ()):
         resolve_executable(package, exe)
     stamp = time.strftime('%Y%m%d-%H%M%S')
     run_dir = args.out / f'{stamp}-{scenario.name}'
@@ -412,7 +463,7 @@ def _main(args) -> int:
     domain = args.domain_id if args.domain_id is not None else 60 + os.getpid() % 40
     print(f'run folder: {run_dir}  (ROS_DOMAIN_ID={domain})', flush=True)
     wall, reached, terminal = fly_over_ros(scenario, scenario_file, config_dir, run_dir,
-                                           domain, args.stall_timeout)
+                                           domain, args.stall_timeout, live)
     ros_log = from_recording(run_dir / 'recording', t_end=scenario.duration_s)
     ros_log.termination = terminal
     ros_log.events = [(e.t, e.label) for e in scenario.events]

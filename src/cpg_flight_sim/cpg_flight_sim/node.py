@@ -223,8 +223,8 @@ class FlightSimNode(Node):
         self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self._robot = RobotStatePublisher(pub, state_qos, self._world_frame, self._body_frame)
-        self._robot.set_vehicle(self._sim.config)
         self.published_counts = count_publications(self)
+        self._robot.set_vehicle(self._sim.config)
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                              reliable_cmd)
         self._sub_traj = self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,

@@ -1,0 +1,1 @@
+"""Visualization: the live view's scenes, the Foxglove layout, the vehicle picture."""
