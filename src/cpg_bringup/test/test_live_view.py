@@ -250,3 +250,16 @@ def test_the_view_does_not_slow_or_change_the_lockstep_flight(runs):
     assert rtf_live > 0.4 * rtf_plain
     # Lockstep stays deterministic with the view: the same flight, number for number.
     assert live['flight'] == plain['flight']
+
+
+def test_render_draws_the_recorded_vehicle(runs, tmp_path):
+    from cpg_bringup.viz.render import load_tf, render
+    from cpg_flight_sim.robot_model import parse_urdf
+    rec = runs['plain']['dir'] / 'recording'
+    urdf, stamps, tfs = load_tf(rec)
+    model = parse_urdf(urdf)
+    info = render(rec, 1.0, tmp_path / 'vehicle.png')
+    assert (tmp_path / 'vehicle.png').stat().st_size > 10_000
+    assert info['t_s'] == pytest.approx(1.0, abs=0.006)
+    # every visual of the URDF was drawn (6 faces a box or prism)
+    assert info['faces'] == 6 * sum(len(v) for v in model.visuals.values())
