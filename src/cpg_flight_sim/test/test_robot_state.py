@@ -158,3 +158,17 @@ def test_joint_states_and_wing_wrenches(flown):
                                        rtol=1e-12, atol=1e-12)
         lift = max(lift, abs(right[k].force.z))
     assert lift > 0.1        # the flapping wings do carry force
+
+
+def test_tf2_msgs_is_upstreams_type():
+    """The TFMessage built here (src/tf2_msgs, where no tf2_msgs is installed) has the type
+    hash of upstream ROS 2 Jazzy's, so DDS peers and bag readers take it as theirs."""
+    import json
+    import pathlib
+
+    from ament_index_python.packages import get_package_share_directory
+    share = pathlib.Path(get_package_share_directory('tf2_msgs'))
+    desc = json.loads((share / 'msg' / 'TFMessage.json').read_text())
+    hashes = {t['type_name']: t['hash_string'] for t in desc['type_hashes']}
+    assert hashes['tf2_msgs/msg/TFMessage'] == (
+        'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087')
