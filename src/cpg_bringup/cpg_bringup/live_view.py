@@ -9,11 +9,13 @@ What it serves:
   encoding ``ros2msg`` (the ``.msg`` definition text with its nested types, as the
   recorder writes them) and message encoding ``cdr`` (the received bytes, untouched), as
   ``foxglove_bridge`` serves a ROS graph. By default ``/tf``, ``/robot_description`` (the
-  3D panel draws the URDF from it), ``/odom`` and ``/imu`` (body states), ``/cpg_state``
-  (CPG outputs), ``/cpg_parameters`` and ``/flight_mode`` (the controller's commands),
+  3D panel draws the URDF from it), ``/odom`` (body states), ``/cpg_state`` (CPG
+  outputs), ``/cpg_parameters`` and ``/flight_mode`` (the controller's commands),
   ``/flight_setpoint`` (the commanded setpoint, when a node publishes one),
-  ``/aero_wrench*`` and ``/joint_states``;
-* ``/live_view/trail`` (foxglove.SceneUpdate, frame ``odom``): the c.g.'s path;
+  ``/aero_wrench_right`` and ``/aero_wrench_left``; fewer readers cost the flight less;
+* ``/live_view/trail`` (foxglove.SceneUpdate, frame ``odom``): the c.g.'s path, as
+  entities ``trail_<k>`` of TRAIL_CHUNK points (an update carries the chunks that changed
+  and deletes those that fell off the end);
 * ``/live_view/wing_forces`` (foxglove.SceneUpdate, frame ``base_link``): an arrow per wing
   for its aerodynamic force (``aero_wrench_right``/``_left``), from the wing's second-moment
   radius on its pitch axis, ``force_scale_m_per_n`` long per newton.
@@ -46,8 +48,8 @@ import xml.etree.ElementTree as ET
 import foxglove
 from foxglove.channels import SceneUpdateChannel
 from foxglove.messages import (ArrowPrimitive, Color, LinePrimitive, LinePrimitiveLineType,
-                               Point3, Pose, Quaternion, SceneEntity, SceneUpdate, Timestamp,
-                               Vector3)
+                               Point3, Pose, Quaternion, SceneEntity, SceneEntityDeletion,
+                               SceneUpdate, Timestamp, Vector3)
 from foxglove.websocket import Capability, ServerListener
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
@@ -64,9 +66,10 @@ from rclpy.serialization import deserialize_message
 from cpg_bringup.recording import msgdefs
 from cpg_bringup.viz.scene import chain_pose, second_moment_radius, Trail, wing_force_arrows
 
-DEFAULT_TOPICS = ['/tf', '/robot_description', '/odom', '/imu', '/cpg_state',
-                  '/cpg_parameters', '/flight_mode', '/flight_setpoint', '/aero_wrench',
-                  '/aero_wrench_right', '/aero_wrench_left', '/joint_states']
+DEFAULT_TOPICS = ['/tf', '/robot_description', '/odom', '/cpg_state', '/cpg_parameters',
+                  '/flight_mode', '/flight_setpoint', '/aero_wrench_right',
+                  '/aero_wrench_left']
+TRAIL_CHUNK = 200        # trail points per scene entity: an update resends the last chunk
 DEFAULT_R2_M = 0.18      # arrows before a robot_description has arrived
 TRAIL_TOPIC = '/live_view/trail'
 FORCES_TOPIC = '/live_view/wing_forces'
@@ -150,6 +153,8 @@ class LiveViewNode(Node):
         self._sim_ns = 0
         self._last_resend = 0.0
         self._r2 = None
+        self._trail_sent = 0
+        self._trail_ids = set()
         self.sent = {}
         self.ticks = 0
         self._discovery = self.create_timer(float(g('discovery_period_s').value),
@@ -268,6 +273,8 @@ class LiveViewNode(Node):
         with self._listener.lock:
             again = self._listener.subscribed
             self._listener.subscribed = set()
+        if TRAIL_TOPIC in again and '/odom' in self._latest:
+            self._dirty.add('/odom')            # a new client: the whole trail once
         if now - self._last_resend > self._resend_s:
             self._last_resend = now
             again |= {t for t, f in self._fwd.items() if f.latched}
@@ -291,24 +298,36 @@ class LiveViewNode(Node):
             self._server.broadcast_time(self._sim_ns)
         try:
             if '/odom' in stamps:
-                self._draw_trail(self._latest['/odom'])
+                self._draw_trail(self._latest['/odom'], full=TRAIL_TOPIC in again)
             if '/tf' in stamps or '/aero_wrench_right' in stamps:
                 self._draw_forces()
         except Exception as exc:  # noqa: BLE001 - a malformed message must not stop the view
             self.get_logger().warning(f'scene not drawn: {exc}', throttle_duration_sec=10.0)
 
-    def _draw_trail(self, data: bytes):
+    def _draw_trail(self, data: bytes, full: bool = False):
+        """The trail as entities of TRAIL_CHUNK points: an update sends the chunks that
+        changed (or all of them, for a client that just subscribed) and deletes those
+        that fell off the end, so its size does not grow with the trail."""
         m = deserialize_message(data, Odometry)
         p = m.pose.pose.position
-        if not self._trail.add((p.x, p.y, p.z)):
+        if not self._trail.add((p.x, p.y, p.z)) and not full:
             return
         ts = _timestamp(self._sim_ns)
-        line = LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=2.0,
-                             scale_invariant=True, color=Color(r=1.0, g=0.75, b=0.1, a=1.0),
-                             points=[Point3(x=x, y=y, z=z) for x, y, z in self._trail.points])
-        self._trail_channel.log(SceneUpdate(entities=[SceneEntity(
-            timestamp=ts, frame_id=m.header.frame_id or 'odom', id='trail', lines=[line])]),
-            log_time=self._sim_ns)
+        frame = m.header.frame_id or 'odom'
+        color = Color(r=1.0, g=0.75, b=0.1, a=1.0)
+        chunks = self._trail.chunks(TRAIL_CHUNK, 0 if full else self._trail_sent)
+        entities = [SceneEntity(
+            timestamp=ts, frame_id=frame, id=f'trail_{k}', lines=[LinePrimitive(
+                type=LinePrimitiveLineType.LineStrip, thickness=2.0, scale_invariant=True,
+                color=color, points=[Point3(x=x, y=y, z=z) for x, y, z in seg])])
+            for k, seg in chunks]
+        oldest = self._trail.first_chunk(TRAIL_CHUNK)
+        gone = sorted(k for k in self._trail_ids if k < oldest)
+        self._trail_ids = {k for k in self._trail_ids if k >= oldest} | {k for k, _ in chunks}
+        self._trail_sent = self._trail.count
+        self._trail_channel.log(SceneUpdate(
+            deletions=[SceneEntityDeletion(timestamp=ts, id=f'trail_{k}') for k in gone],
+            entities=entities), log_time=self._sim_ns)
 
     def _draw_forces(self):
         from tf2_msgs.msg import TFMessage

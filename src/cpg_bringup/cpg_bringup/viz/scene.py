@@ -94,6 +94,7 @@ class Trail:
         self.max_points = int(max_points)
         self.spacing_m = float(spacing_m)
         self._points: deque = deque(maxlen=max(self.max_points, 1))
+        self.count = 0           # points kept since the start (the oldest may be gone)
 
     def add(self, p) -> bool:
         """Offer a position; True if it was kept."""
@@ -105,7 +106,29 @@ class Trail:
             if math.dist(last, p) < self.spacing_m:
                 return False
         self._points.append(p)
+        self.count += 1
         return True
+
+    def chunks(self, size: int, since: int = 0) -> List[Tuple[int, List[Tuple[float, ...]]]]:
+        """(k, points) of the chunks k (points k size .. (k + 1) size - 1 of those kept
+        since the start, each with the last point of the chunk before it, so the pieces
+        join) that hold a point added at or after number ``since``, oldest first."""
+        pts = list(self._points)
+        first = self.count - len(pts)          # number of pts[0]
+        if not pts:
+            return []
+        out = []
+        for k in range(max(since, first) // size, (self.count - 1) // size + 1):
+            a = max(k * size - 1, first)
+            b = min((k + 1) * size, self.count)
+            seg = pts[a - first:b - first]
+            if len(seg) >= 2:
+                out.append((k, seg))
+        return out
+
+    def first_chunk(self, size: int) -> int:
+        """The oldest chunk that still holds a kept point."""
+        return (self.count - len(self._points)) // size
 
     @property
     def points(self) -> List[Tuple[float, float, float]]:
