@@ -79,20 +79,17 @@ def command_path_of(scenario) -> str:
 def node_specs(scenario, scenario_file, config_dir, run_dir, live=None) -> list:
     """The four processes of the run, in start order, and the live view (or None).
 
-    live: None, or {'port': N, 'slow_motion': r or None}: with slow_motion, the simulator
-    paces to the wall clock at real_time_factor r and the CPG follows /clock."""
+    live: None, or {'port': N, 'slow_motion': r or None}: with slow_motion, the lockstep
+    simulator runs at most r simulated seconds per wall second (the same flight)."""
     cfg = config_dir
     live = live or {}
     slow = live.get('slow_motion')
-    sim_pacing = {'pacing': 'lockstep'} if not slow else {
-        # /clock at every step, so the CPG (on /clock) sends a command per step; the
-        # watchdog given the wall time a few steps take at this factor.
-        'pacing': 'realtime', 'real_time_factor': float(slow), 'clock_rate_hz': 1000.0,
-        'command_timeout_s': max(0.1, 0.02 / float(slow))}
-    cpg_pacing = ({'pacing': 'lockstep', 'wait_for_parameters': True,
-                   'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
-                   'lockstep_trajectory': command_path_of(scenario) == 'trajectory'}
-                  if not slow else {'pacing': 'clock', 'use_sim_time': True})
+    sim_pacing = {'pacing': 'lockstep'}
+    if slow:
+        sim_pacing['lockstep_real_time_factor'] = float(slow)
+    cpg_pacing = {'pacing': 'lockstep', 'wait_for_parameters': True,
+                  'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
+                  'lockstep_trajectory': command_path_of(scenario) == 'trajectory'}
     specs = [
         NodeSpec('cpg_bringup', 'recorder_node', name='recorder',
                  params_files=[_config_file(cfg, 'recorder.yaml')],
@@ -409,9 +406,8 @@ def main(argv=None) -> int:
     parser.add_argument('--live-port', type=int, default=LIVE_PORT,
                         help=f'port of the live view (default {LIVE_PORT}, bound to 127.0.0.1)')
     parser.add_argument('--slow-motion', type=float, default=None, metavar='FACTOR',
-                        help='with --live: pace the simulator to the wall clock at this '
-                        'real-time factor (e.g. 0.1 shows the 9-Hz wingbeat at 0.9 Hz); '
-                        'not deterministic, unlike the default lockstep')
+                        help='with --live: at most FACTOR simulated s per wall s (e.g. 0.1 '
+                        'shows the 9-Hz wingbeat at 0.9 Hz); still lockstep, the same flight')
     args = parser.parse_args(argv)
     try:
         return _main(args)

@@ -277,6 +277,9 @@ class FlightSimNode(Node):
             'flight from t = 0 and no first command is lost', read_only=True))
         d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
                                                0.01, 100.0))
+        d('lockstep_real_time_factor', 0.0, _float_desc(
+            'lockstep: at most this many simulated s per wall s (slow motion: the same '
+            'flight, slower); 0 = as fast as the loop allows', 0.0, 100.0))
         for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
                                                                        'imu'),
                                     ('wrench_rate_hz', 100.0, 'aero_wrench'),
@@ -427,6 +430,8 @@ class FlightSimNode(Node):
             raise ValueError(reason)
         self.pacing = vals['pacing']
         self._rtf = float(vals['real_time_factor'])
+        self._lockstep_rtf = float(vals['lockstep_real_time_factor'])
+        self._throttle0 = None          # (wall s, step) the lockstep cap counts from
         self._input_timeout = float(vals['input_timeout_s'])
         self._on_timeout = vals['lockstep_on_timeout']
         self._cmd_timeout = float(vals['command_timeout_s'])
@@ -471,6 +476,7 @@ class FlightSimNode(Node):
         self._last_stamp_ns = None
         self._applied = None
         self._published = {s: -1 for s in PUB_STREAMS}
+        self._throttle0 = None
         self._wait_since = None
         self._wait_reported = False
         self._waited_s = 0.0
@@ -747,6 +753,13 @@ class FlightSimNode(Node):
             return
         sim = self._sim
         budget = self._max_steps
+        cap = None
+        if self._lockstep_rtf > 0.0:
+            now = time.monotonic()
+            if self._throttle0 is None:
+                self._throttle0 = (now, sim.k)
+            cap = self._throttle0[1] + int((now - self._throttle0[0]) * self._lockstep_rtf
+                                           / sim.h)
         while budget > 0 and not sim.terminated:
             k = sim.k
             t_ns = k * self._h_ns
@@ -772,6 +785,10 @@ class FlightSimNode(Node):
                 if nxt is not None:
                     n = min(n, -(-(nxt - t_ns) // self._h_ns))
                 n = max(1, int(n))
+            if cap is not None:
+                if k >= cap:
+                    return                      # slow motion: the wall timer resumes
+                n = min(n, cap - k)
             if isinstance(cur, _Trajectory):
                 # Interpolated between its points (the last one extrapolated beyond it).
                 _, ev = sim.run_schedule(cur.times_s, cur.pos, cur.vel, n,
