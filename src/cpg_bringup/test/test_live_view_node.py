@@ -80,3 +80,19 @@ def test_garbage_on_the_topics_is_survived_and_settings_are_checked(ctx):
         probe.destroy_node()
         view.close()
         view.destroy_node()
+
+
+def test_live_view_is_installed_where_ros2_run_finds_it_and_make_run_checks_its_options():
+    import pathlib
+    import subprocess
+    import sys
+    root = pathlib.Path(__file__).resolve().parents[3]
+    exe = root / 'install' / 'cpg_bringup' / 'lib' / 'cpg_bringup' / 'live_view'
+    assert exe.exists() and os.access(exe, os.X_OK), f'{exe} missing: run make build'
+    for args, why in ((['--slow-motion', '0.1'], 'together with --live'),
+                      (['--live', '--slow-motion', '2'], 'in (0, 1]'),
+                      (['--live', '--live-port', '70000'], 'a TCP port is 1-65535')):
+        proc = subprocess.run([sys.executable, '-m', 'cpg_bringup.main_job', *args],
+                              capture_output=True, text=True, timeout=60, cwd=root)
+        assert proc.returncode == 2 and why in proc.stderr, (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1          # one line
