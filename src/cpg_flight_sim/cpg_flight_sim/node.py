@@ -49,7 +49,9 @@ Pacing (``pacing``):
   lasts, so that a consumer that subscribed late (after the state for t went out) gets
   it: a stuck start-up cannot deadlock either. A wait longer than ``input_timeout_s`` (wall
   clock) is logged and reported on /diagnostics naming ``joint_commands``; with
-  ``lockstep_on_timeout: continue`` it then runs on with the held command.
+  ``lockstep_on_timeout: continue`` it then runs on with the held command. With
+  ``lockstep_real_time_factor`` r > 0 it also integrates at most r simulated seconds per
+  wall second (slow motion: the same flight, slower).
 * ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
   command; if none arrived for ``command_timeout_s`` (wall) the wings go to
   ``safe_joint_positions_deg`` (watchdog, reported on /diagnostics). The loop times
