@@ -30,6 +30,9 @@ the simulated time as their log time (the header stamp, for /tf the first transf
 the server announces the simulated time (Foxglove's ``time`` capability), so the app's
 clock is the flight's.
 
+It also runs at a lower CPU priority (``nice``, default +10), so where the CPU is short the
+flight's nodes get it first; what it cannot take in time is simply not shown.
+
 Latched topics (``robot_description``, ``flight_mode``) are sent again when a client
 subscribes and every ``latched_resend_s``, so a Foxglove app that connects late still draws
 the vehicle.
@@ -39,6 +42,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import threading
 import time
@@ -132,6 +136,11 @@ class LiveViewNode(Node):
         if not self._host:
             raise ValueError("host = '': give an address to bind to, e.g. 127.0.0.1")
         self._wanted = [t if t.startswith('/') else '/' + t for t in g('topics').value if t]
+        if int(g('nice').value) > 0:
+            try:
+                os.nice(int(g('nice').value))
+            except OSError as exc:                   # not allowed here: run at the same priority
+                self.get_logger().warning(f'nice: {exc}')
         self._apply(dict((n, g(n).value) for n in self._tunable))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ctx = foxglove.Context()
@@ -179,6 +188,9 @@ class LiveViewNode(Node):
                         'publisher appears', read_only=True))
         d('discovery_period_s', 0.5, _float_desc(
             'how often the graph is polled for the topics [s]', 0.05, 10.0, read_only=True))
+        d('nice', 10, _int_desc(
+            'niceness added to this process at start (os.nice): where the CPU is short, the '
+            "flight's nodes get it first", 0, 19, read_only=True))
         self._tunable = ('display_rate_hz', 'trail_points', 'trail_spacing_m',
                          'force_scale_m_per_n', 'latched_resend_s')
         d('display_rate_hz', 60.0, _float_desc(
