@@ -21,6 +21,9 @@ Topics (relative names):
   the c.g. ``wingtips`` (geometry_msgs/PoseArray, ``base_link``): poses[0] right tip,
   poses[1] left tip (orientation identity); ``wingtips_world`` the same in ``odom``.
   All reliable depth 100 (so best-effort and reliable subscribers both match).
+* pub ``robot_description`` (latched URDF), ``/tf`` (odom -> base_link -> wing links),
+  ``joint_states``, ``aero_wrench_right``/``aero_wrench_left`` (each wing's share of
+  ``aero_wrench``), at ``tf_rate_hz``: :mod:`cpg_flight_sim.robot_state`.
 * pub ``/clock`` (rosgraph_msgs/Clock, best-effort depth 1 as rclpy's TimeSource
   subscribes), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 * sub ``joint_trajectory`` (trajectory_msgs/JointTrajectory), lockstep only: a stretch of
@@ -46,7 +49,9 @@ Pacing (``pacing``):
   lasts, so that a consumer that subscribed late (after the state for t went out) gets
   it: a stuck start-up cannot deadlock either. A wait longer than ``input_timeout_s`` (wall
   clock) is logged and reported on /diagnostics naming ``joint_commands``; with
-  ``lockstep_on_timeout: continue`` it then runs on with the held command.
+  ``lockstep_on_timeout: continue`` it then runs on with the held command. With
+  ``lockstep_real_time_factor`` r > 0 it also integrates at most r simulated seconds per
+  wall second (slow motion: the same flight, slower).
 * ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
   command; if none arrived for ``command_timeout_s`` (wall) the wings go to
   ``safe_joint_positions_deg`` (watchdog, reported on /diagnostics). The loop times
@@ -92,6 +97,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import frames
 from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
                      load_vehicle_config, VehicleConfig)
+from .robot_state import RobotStatePublisher
 from .simulator import ImuNoise, Simulator
 from .timing import LatencyHistogram
 
@@ -100,7 +106,7 @@ COMMAND_TOPIC = 'joint_commands'
 WAIT_PUBLISH_S = 0.02   # lockstep: a wait longer than this (wall) publishes odom/imu/clock for t
 WAIT_REPUBLISH_S = 0.5  # ... and republishes them this often (wall) while the wait lasts
 
-PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock')
+PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock', 'tf')
 REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
            'actuator_rate_limit_rad_s', 'imu_gyro_noise_std_rad_s', 'imu_accel_noise_std_m_s2',
            'noise_seed', 'initial_position_ned_m', 'initial_velocity_body_m_s',
@@ -218,7 +224,9 @@ class FlightSimNode(Node):
         self._pub_tips_w = pub(PoseArray, 'wingtips_world', state_qos)
         self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
+        self._robot = RobotStatePublisher(pub, state_qos, self._world_frame, self._body_frame)
         self.published_counts = count_publications(self)
+        self._robot.set_vehicle(self._sim.config)
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                              reliable_cmd)
         self._sub_traj = self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,
@@ -271,11 +279,16 @@ class FlightSimNode(Node):
             'flight from t = 0 and no first command is lost', read_only=True))
         d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
                                                0.01, 100.0))
+        d('lockstep_real_time_factor', 0.0, _float_desc(
+            'lockstep: at most this many simulated s per wall s (slow motion: the same '
+            'flight, slower); 0 = as fast as the loop allows', 0.0, 100.0))
         for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
                                                                        'imu'),
                                     ('wrench_rate_hz', 100.0, 'aero_wrench'),
                                     ('wingtips_rate_hz', 100.0, 'wingtips, wingtips_world'),
-                                    ('clock_rate_hz', 100.0, '/clock')):
+                                    ('clock_rate_hz', 100.0, '/clock'),
+                                    ('tf_rate_hz', 100.0, '/tf, joint_states, '
+                                     'aero_wrench_right, aero_wrench_left')):
             d(name, default, _float_desc(
                 f'publish rate of {what} in simulated time [Hz]; 0 = off; 1/(rate h) must be '
                 'a whole number', 0.0, 1e5))
@@ -419,6 +432,8 @@ class FlightSimNode(Node):
             raise ValueError(reason)
         self.pacing = vals['pacing']
         self._rtf = float(vals['real_time_factor'])
+        self._lockstep_rtf = float(vals['lockstep_real_time_factor'])
+        self._throttle0 = None          # (wall s, step) the lockstep cap counts from
         self._input_timeout = float(vals['input_timeout_s'])
         self._on_timeout = vals['lockstep_on_timeout']
         self._cmd_timeout = float(vals['command_timeout_s'])
@@ -453,6 +468,8 @@ class FlightSimNode(Node):
         self._names = JOINT_NAMES_TWO_SEGMENT if self._two else JOINT_NAMES
         self._index = {n: i for i, n in enumerate(self._names)}
         self._lo, self._hi = cfg.joints.arrays()
+        if getattr(self, '_robot', None) is not None:
+            self._robot.set_vehicle(self._sim.config)
         self._reset_run()
 
     def _reset_run(self):
@@ -461,6 +478,7 @@ class FlightSimNode(Node):
         self._last_stamp_ns = None
         self._applied = None
         self._published = {s: -1 for s in PUB_STREAMS}
+        self._throttle0 = None
         self._wait_since = None
         self._wait_reported = False
         self._waited_s = 0.0
@@ -737,6 +755,13 @@ class FlightSimNode(Node):
             return
         sim = self._sim
         budget = self._max_steps
+        cap = None
+        if self._lockstep_rtf > 0.0:
+            now = time.monotonic()
+            if self._throttle0 is None:
+                self._throttle0 = (now, sim.k)
+            cap = self._throttle0[1] + int((now - self._throttle0[0]) * self._lockstep_rtf
+                                           / sim.h)
         while budget > 0 and not sim.terminated:
             k = sim.k
             t_ns = k * self._h_ns
@@ -762,6 +787,10 @@ class FlightSimNode(Node):
                 if nxt is not None:
                     n = min(n, -(-(nxt - t_ns) // self._h_ns))
                 n = max(1, int(n))
+            if cap is not None:
+                if k >= cap:
+                    return                      # slow motion: the wall timer resumes
+                n = min(n, cap - k)
             if isinstance(cur, _Trajectory):
                 # Interpolated between its points (the last one extrapolated beyond it).
                 _, ev = sim.run_schedule(cur.times_s, cur.pos, cur.vel, n,
@@ -924,6 +953,9 @@ class FlightSimNode(Node):
         stamp = ns_to_stamp(k * self._h_ns)
         if stream == 'clock':
             self._pub_clock.publish(ClockMsg(clock=stamp))
+            return
+        if stream == 'tf':
+            self._robot.publish(stamp, sim)
             return
         if stream == 'odom':
             p, q, v, w = frames.state_to_enu_flu(sim._x)
