@@ -8,12 +8,12 @@ cpg_network:
     graph: configuration_a      # or two_segment_wing (adds right/left_wing_fold)
     seed: -1                    # -1: start on the limit cycle (symmetric wings); n >= 0: random from default_rng(n)
     step_size_s: 0.001          # CPG RK4 step
-    pacing: clock               # clock | lockstep (docs/architecture.md)
+    pacing: lockstep            # lockstep (with flight_sim.yaml's lockstep) | clock (docs/architecture.md)
     # Run time.
     publish_decimation: 1
     lockstep_trajectory: false  # lockstep: true sends a control period's points per joint_trajectory (Hermite-interpolated by the simulator); the main job sets it from the scenario's command_path
     state_decimation: 10
-    wait_for_parameters: false
+    wait_for_parameters: true   # lockstep: the CPG's time starts at the controller's first set
     input_timeout_s: 1.0
     diagnostics_period_s: 1.0
     clock_timer_period_s: 0.0   # 0: one timer firing per published step (clock pacing)

@@ -23,10 +23,10 @@ flight_sim:
     imu_gyro_noise_std_rad_s: 0.0
     imu_accel_noise_std_m_s2: 0.0
     noise_seed: 0
-    initial_position_ned_m: [0.0, 0.0, -50.0]   # NED: z = -50 m is 50 m up
-    initial_velocity_body_m_s: [5.0, 0.0, 0.0]  # body FRD
-    initial_euler_deg: [0.0, 0.0, 0.0]          # roll, pitch, yaw (aerospace ZYX)
-    initial_omega_body_rad_s: [0.0, 0.0, 0.0]
+    # The initial state: scenario_file's initial_state (-p scenario_file:=...), else
+    # vehicle.yaml's; initial_position_ned_m, initial_velocity_body_m_s, initial_euler_deg,
+    # initial_omega_body_rad_s given here or with -p override both.
+    scenario_file: ''
     hold_attitude: false
     world_frame_id: odom
     body_frame_id: base_link

@@ -51,9 +51,8 @@ def sim_spec(pacing: str, **parameters) -> NodeSpec:
 
 
 def cpg_spec(pacing: str, **parameters) -> NodeSpec:
-    params = {'pacing': pacing, 'diagnostics_period_s': 0.2}
-    if pacing == 'lockstep':
-        params['wait_for_parameters'] = True
+    params = {'pacing': pacing, 'diagnostics_period_s': 0.2,
+              'wait_for_parameters': pacing == 'lockstep'}
     params.update(parameters)
     return NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
                     params_files=[str(CONFIG / 'cpg_network.yaml')], parameters=params,

@@ -115,8 +115,12 @@ def test_realtime_cpg_killed_watchdog_safe_state_then_restart(tmp_path):
                 s = fh.last_status(diags, 'simulator')
                 return s is not None and s[0] > t_flow and s[1]['watchdog_active'] == 'False'
             probe.wait(recovered, 5, 'watchdog released', launcher.check)
+            # Until the killed CPG's lease runs out (2 s, config/fastdds_localhost.xml) the
+            # graph shows two writers, and the status says so; then it is OK.
+            probe.wait(lambda: fh.last_status(diags, 'simulator')[2] == DiagnosticStatus.OK,
+                       5, 'status OK after the restart', launcher.check)
             s = fh.last_status(diags, 'simulator')
-            assert s[2] == DiagnosticStatus.OK and int(s[1]['watchdog_trips']) == 1
+            assert int(s[1]['watchdog_trips']) == 1
             time.sleep(0.3)
             moving = [tips(m) for t, m in list(wing) if t > s[0]]
             assert np.ptp(np.array(moving)[:, 0, 2]) > 0.01        # right tip flaps again
@@ -154,7 +158,7 @@ def test_lockstep_cpg_killed_simulator_waits_and_reports(tmp_path):
 
             def waiting():
                 s = fh.last_status(diags, 'simulator')
-                return s is not None and s[0] > t_kill and s[2] == WARN
+                return s is not None and s[0] > t_kill and s[1]['lockstep_timeouts'] == '1'
             probe.wait(waiting, 5, 'lockstep wait report', launcher.check)
             t_report, kv, _, message = fh.last_status(diags, 'simulator')
             assert kv['waiting_for'] == 'joint_commands' and int(kv['lockstep_timeouts']) == 1
@@ -163,7 +167,9 @@ def test_lockstep_cpg_killed_simulator_waits_and_reports(tmp_path):
             time.sleep(1.0)                               # time stands still meanwhile
             kv = fh.last_status(diags, 'simulator')[1]
             assert float(kv['sim_time_s']) == t_sim and float(kv['waited_s']) > 1.0
-            assert clock_s(clock) == pytest.approx(t_sim)
+            # /clock stands still too: the last one published (on its 100 Hz grid), again
+            # now and then, never a new sample where the wait happens to fall.
+            assert t_sim - 0.01 < clock_s(clock) <= t_sim
             log = fh.log_text(launcher, 'flight_sim')
             assert 'lockstep: waited' in log and 'for joint_commands' in log
             assert 'producer of /joint_commands' in log and 'still waiting' in log
@@ -239,7 +245,8 @@ def test_controller_killed_cpg_holds_last_parameters(tmp_path):
             horizon = t_last_set + last_set.period_s
             probe.wait(lambda: fh.stamp_s(cmds[-1][1].header.stamp) > horizon + 1.0, 20,
                        '1 s of commands after the last parameter set', launcher.check)
-            assert clock_s(clock) > horizon + 0.5         # and the simulator follows them
+            probe.wait(lambda: clock_s(clock) > horizon + 0.5, 20,   # the simulator follows
+                       'the simulator following the commands', launcher.check)
             after = [m for _, m in list(states) if fh.stamp_s(m.header.stamp) > horizon + 0.1]
             assert after and all(m.frequency_hz == pytest.approx(last_set.frequency_hz) and
                                  m.sigma == pytest.approx(last_set.sigma) for m in after)
@@ -289,11 +296,15 @@ FLOOD_FROM_S = 0.2
 PATIENT = {'input_timeout_s': 60.0}
 
 
-def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
+def fly(tmp_path, domain, rate_multiple: float, patient: bool = True,
+        single_writer: bool = True):
     """A lockstep flight of FLIGHT_S simulated seconds; with rate_multiple > 0, malformed
     commands (every kind in turn) at that multiple of the CPG's command rate from
-    FLOOD_FROM_S on. Returns (odom by stamp, final simulator status, flood figures)."""
-    timeouts = PATIENT if patient else {}
+    FLOOD_FROM_S on. Returns (odom by stamp, final simulator status, flood figures).
+    single_writer False: the simulator checks the flooder's commands one by one (with it,
+    the default in lockstep, they are refused as another writer's)."""
+    timeouts = dict(PATIENT) if patient else {}
+    sim = dict(timeouts, single_writer=single_writer)
     with Launcher(tmp_path / f'run{domain}', env=fh.env_for(domain)) as launcher:
         probe = fh.Probe(domain)
         try:
@@ -302,7 +313,7 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True):
             odom = probe.listen('/odom', Odometry)
             cmds = probe.listen('/joint_commands', JointState)
             pub = probe.publisher(JointState, '/joint_commands')
-            lockstep_stack(launcher, sim=timeouts, cpg=timeouts, odom_readers=2,
+            lockstep_stack(launcher, sim=sim, cpg=timeouts, odom_readers=2,
                            command_writers=2)
             probe.wait(lambda: clock_s(clock) > FLOOD_FROM_S, 40, 'the flight to start',
                        launcher.check)
@@ -387,7 +398,7 @@ def test_malformed_commands_are_refused_counted_and_the_flight_unchanged(tmp_pat
     """Every kind of malformed command in turn, one per CPG command (the flood below is
     ten)."""
     clean, clean_status, _ = clean_flight
-    flooded, status, figures = fly(tmp_path, 184, 1.0)
+    flooded, status, figures = fly(tmp_path, 184, 1.0, single_writer=False)
     kv, sent = status[1], figures['sent']
     print(f"CPG {figures['cpg_rate_hz']:.0f} commands/s; malformed "
           f"{figures['achieved_hz']:.0f}/s ({figures['multiple']:.2f}x the CPG's commands), "
@@ -403,8 +414,9 @@ def test_malformed_commands_are_refused_counted_and_the_flight_unchanged(tmp_pat
 
 
 def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
-    """Malformed commands at 10x the CPG's rate, with the default timeouts: every one is
-    taken, refused and counted, and the flight is the one without them, bit for bit (the
+    """Malformed commands at 10x the CPG's rate, from a second writer, with the default
+    timeouts and single_writer: every one is taken, refused as another writer's and
+    counted, and the flight is the one without them, bit for bit (the
     simulator drains its keep-all reader on each callback: the flood neither evicts the
     CPG's commands nor holds them back)."""
     clean, _, _ = clean_flight
@@ -420,11 +432,12 @@ def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
     # (one accepted command per step: the CPG's). The flooder's own keep-last writer
     # drops what the back-pressured reader has not acknowledged, so fewer than were
     # sent may arrive.
+    # With single_writer (the lockstep default) they are all another writer's.
     taken = int(kv['rejected_total'])
     assert 0.5 * total < taken <= total
     assert int(kv['accepted']) == int(kv['steps'])
-    for counter in set(KINDS.values()):
-        assert 0 < int(kv[counter]) <= sum(n for k, n in sent.items() if KINDS[k] == counter)
+    assert int(kv['other_writer']) == taken
+    assert kv['second_writer'] == 'True' and '/fault_probe' in kv['writer_names']
     assert kv['terminal_event'] == ''
     assert kv['lockstep_timeouts'] == '0'
     n, diff = largest_difference(clean, flooded)
@@ -437,17 +450,17 @@ def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
 P = Parameter
 INVALID = {
     'flight_sim': [
-        (P('step_s', value=0.0007), 'whole multiple'),
+        (P('step_s', value=0.0007), 'read-only while flying'),
         (P('odom_rate_hz', value=300.0), 'whole multiple'),
         (P('pacing', value='realtime'), 'read-only'),
         (P('lockstep_on_timeout', value='later'), "'wait' or 'continue'"),
         (P('safe_joint_positions_deg', value=[0.0] * 5), 'finite angles'),
         (P('safe_joint_positions_deg', value=[math.nan] * 6), 'finite angles'),
-        (P('initial_position_ned_m', value=[0.0, 0.0, 10.0]), 'below the ground'),
+        (P('initial_position_ned_m', value=[0.0, 0.0, 10.0]), 'read-only while flying'),
         (P('world_frame_id', value=''), 'must not be empty'),
         (P('real_time_factor', value=1000.0), 'range'),
         (P('step_s', value='fast'), 'type'),
-        (P('vehicle_config', value='/nonexistent/vehicle.yaml'), 'vehicle_config'),
+        (P('vehicle_config', value='/nonexistent/vehicle.yaml'), 'read-only while flying'),
     ],
     'cpg_network': [
         (P('split_cycle_delta_rad_s', value=40.0), 'omega / 2'),
@@ -457,12 +470,15 @@ INVALID = {
         (P('pacing', value='clock'), 'read-only'),
         (P('step_size_s', value=0.002), 'read-only'),
         (P('publish_decimation', value=0), 'range'),
+        (P('publish_decimation', value=2), 'lockstep pacing'),
+        (P('sigma', value=5.0), 'range'),
         (P('coupling_gain', value='strong'), 'type'),
     ],
     'flight_controller': [
         (P('frequency_hz', value=math.nan), ''),
         (P('k_theta', value=math.inf), ''),
         (P('mode', value='hover'), 'mode'),
+        (P('frequency_max_hz', value=5.0), "scenario's event at t = 1.5 s"),
         (P('period_s', value=0.02), 'read-only'),
         (P('scenario_file', value='/tmp/other.yaml'), 'read-only'),
         (P('amp_flap_deg', value=100.0), 'range'),

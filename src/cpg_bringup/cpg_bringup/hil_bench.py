@@ -306,7 +306,8 @@ def run(a, decimation: int, out: pathlib.Path) -> dict:
     cpg = NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
                    params_files=[str(cfg / 'cpg_network.yaml')],
                    parameters={'pacing': 'clock', 'seed': -1, 'publish_decimation': decimation,
-                               'use_sim_time': False}, stop_order=1)
+                               'wait_for_parameters': False, 'use_sim_time': False},
+                   stop_order=1)
     prefix = []
     if a.nice:
         os.nice(a.nice)                       # this process (the subscriber) as well

@@ -8,12 +8,17 @@ Topics (relative names):
 
 * sub ``joint_commands`` (sensor_msgs/JointState, reliable, keep-all): position [rad]
   and velocity [rad/s] by joint name (docs/architecture.md), ``header.stamp`` = the
-  simulated time they apply from. Refused whole (counted on /diagnostics by reason):
-  missing or unknown or duplicate names, position/velocity lengths not matching the
-  names, NaN/inf, stamps going backwards, stamps more than ``max_command_lead_s`` ahead
-  (of the simulated time, or in realtime pacing of the system clock where nearer, and of
-  the newest accepted stamp). Angles beyond the joint limits are clamped (as a saturating
-  servo) and counted. An empty velocity array means zero velocity.
+  simulated time they apply from. Checked against ``contract.JOINT_COMMANDS`` (the
+  serialized size first: the subscription is raw), refused whole and counted on
+  /diagnostics by reason: too large, missing or unknown or duplicate names,
+  position/velocity lengths not matching the names, NaN/inf or beyond-bound velocities,
+  stamps before the command in force, stamps more than ``max_command_lead_s`` ahead of the
+  node's own time (the simulated time, or in realtime pacing the system clock where
+  nearer; never the newest command), and with ``single_writer`` another writer's
+  commands (``_writer_ok``). A command taken before and sent again is counted as
+  ``repeated``. Angles beyond the joint limits are clamped (as a saturating servo) and
+  counted. An empty velocity array means zero velocity. Every writer of the topic is
+  reported on /diagnostics (a second one as WARN).
 * pub ``odom`` (nav_msgs/Odometry): pose of ``base_link`` (FLU) in ``odom`` (ENU), twist
   in ``base_link`` (FLU). ``imu`` (sensor_msgs/Imu, frame ``base_link``): orientation,
   body rate, specific force (reads +9.81 m/s^2 up at rest). ``aero_wrench``
@@ -39,13 +44,13 @@ Pacing (``pacing``):
   integrates [t, t + h] only once it holds a command stamped >= t, using the latest one
   stamped <= t (before the first command: the safe state). Each stream is published at
   its rate (steps k with k % (1 / (rate h)) == 0) before the step from there is
-  integrated; a wait longer than 20 ms (wall) also publishes ``odom``, ``imu`` and
-  ``/clock`` for t if they were not due there (so a consumer whose tick is off the
-  publish grid cannot deadlock; publishing at every short wait between two 1 kHz
-  commands would cost more than the physics), and every 0.5 s (wall) while the wait
-  lasts, so that a consumer that subscribed late (after the state for t went out) gets
-  it: a stuck start-up cannot deadlock either. A wait longer than ``input_timeout_s`` (wall
-  clock) is logged and reported on /diagnostics naming ``joint_commands``; with
+  integrated; every 0.5 s (wall) while a wait lasts the last ``odom``, ``imu`` and
+  ``/clock`` messages go out again (the same messages), so that a consumer that
+  subscribed late gets them: a stuck start-up cannot deadlock. With
+  ``publish_state_on_wait`` a wait longer than 20 ms (wall) also publishes them for t
+  where they are not due (for a consumer whose tick is off the publish grid; where such
+  waits fall depends on the machine's timing, so it is off by default). A wait longer
+  than ``input_timeout_s`` (wall clock) is logged and reported on /diagnostics naming ``joint_commands``; with
   ``lockstep_on_timeout: continue`` it then runs on with the held command.
 * ``realtime``: integrates to the wall clock times ``real_time_factor`` with the latest
   command; if none arrived for ``command_timeout_s`` (wall) the wings go to
@@ -58,11 +63,13 @@ Pacing (``pacing``):
 A terminal event (ground hit, divergence) stops the integration, is logged and reported
 as ERROR on /diagnostics; ``~/reset`` starts again. Invalid parameters are refused by the
 on-set callback with the reason; changes to the vehicle, step, actuator, noise or initial
-state rebuild the simulator and reset it to t = 0.
+state rebuild the simulator and reset it to t = 0: they are read-only while flying (refused
+with the reason once the flight has started).
 """
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 import functools
 import json
@@ -84,14 +91,15 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from . import frames
+from . import contract, frames
 from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
-                     load_vehicle_config, VehicleConfig)
+                     load_vehicle_config, scenario_initial_state, VehicleConfig)
 from .simulator import ImuNoise, Simulator
 from .timing import LatencyHistogram
 
@@ -105,16 +113,15 @@ REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_r
            'actuator_rate_limit_rad_s', 'imu_gyro_noise_std_rad_s', 'imu_accel_noise_std_m_s2',
            'noise_seed', 'initial_position_ned_m', 'initial_velocity_body_m_s',
            'initial_euler_deg', 'initial_omega_body_rad_s', 'hold_attitude'}
-READ_ONLY = {'pacing'}
+READ_ONLY = {'pacing', 'scenario_file'}
 REALTIME_TICK_S = 0.001
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 # Why a joint command is refused whole (each a counter on /diagnostics; their sum is
 # rejected_total).
-REJECT_REASONS = ('missing_name', 'unknown_name', 'duplicate_name', 'length_mismatch',
-                  'non_finite', 'stamp_backwards', 'stamp_ahead', 'trajectory_not_lockstep',
-                  'trajectory_times')
+REJECT_REASONS = ('oversized', 'missing_name', 'unknown_name', 'duplicate_name',
+                  'length_mismatch', 'non_finite', 'stamp_backwards', 'stamp_ahead',
+                  'other_writer', 'trajectory_not_lockstep', 'trajectory_times')
 TRAJECTORY_TOPIC = 'joint_trajectory'
-MAX_TRAJECTORY_POINTS = 10000
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -155,17 +162,22 @@ def ros_to_state(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
     return x
 
 
+def _finite_msg(*arrays) -> bool:
+    return all(bool(np.all(np.isfinite(np.asarray(a, dtype=float)))) for a in arrays)
+
+
 class _Command:
     """A JointState command: held from stamp_ns; lets the simulator integrate the step
-    that starts at cover_ns = stamp_ns."""
+    that starts at cover_ns = stamp_ns. raw_pos: the positions before clamping."""
 
-    __slots__ = ('stamp_ns', 'pos', 'vel', 'cover_ns')
+    __slots__ = ('stamp_ns', 'pos', 'vel', 'cover_ns', 'raw_pos')
 
     def __init__(self, stamp_ns, pos, vel):
         self.stamp_ns = stamp_ns
         self.pos = pos
         self.vel = vel
         self.cover_ns = stamp_ns
+        self.raw_pos = pos
 
 
 class _Trajectory:
@@ -173,7 +185,7 @@ class _Trajectory:
     (m, 8); it covers the steps that start from stamp_ns up to cover_ns (its last point's
     time less one step)."""
 
-    __slots__ = ('stamp_ns', 'end_ns', 'cover_ns', 'times_s', 'pos', 'vel')
+    __slots__ = ('stamp_ns', 'end_ns', 'cover_ns', 'times_s', 'pos', 'vel', 'raw_pos')
 
     def __init__(self, stamp_ns, end_ns, h_ns, times_s, pos, vel):
         self.stamp_ns = stamp_ns
@@ -182,18 +194,34 @@ class _Trajectory:
         self.times_s = times_s
         self.pos = pos
         self.vel = vel
+        self.raw_pos = pos
 
 
 class FlightSimNode(Node):
     """The simulator node (see the module docstring)."""
 
+    REBUILD_NAMES = REBUILD            # read-only while flying (they rebuild the model)
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._declare()
-        self._counts = {k: 0 for k in ('accepted', *REJECT_REASONS, 'clamped_angles',
+        self._counts = {k: 0 for k in ('taken', 'accepted', 'repeated', *REJECT_REASONS,
+                                       'clamped_angles',
                                        'watchdog_trips', 'lockstep_timeouts',
-                                       'realtime_overruns')}
+                                       'realtime_overruns', 'nonfinite_outputs')}
+        self._last_msgs = {}            # stream -> (publisher, the last message sent)
         self._sim: Optional[Simulator] = None
+        self._last_refusal = ''
+        # single_writer: the first writer of joint_commands (endpoint gid from the graph)
+        # and its last publication sequence number; the other writers seen.
+        self._single_writer = bool(self.get_parameter('single_writer').value)
+        self._streams = {}              # stream id -> its last publication sequence number
+        self._stream_ids = 0
+        self._ours = None               # the accepted stream
+        self._writers = {}              # endpoint gid -> node name, from the graph
+        self._writers_at_lock = set()
+        self._writer_names = []
+        self._writers_checked = 0.0
         self._vehicle: Optional[VehicleConfig] = None
         self._apply_all()
         self._build_sim(self._read_params())
@@ -219,10 +247,13 @@ class FlightSimNode(Node):
         self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self.published_counts = count_publications(self)
+        # Raw: the size is checked before the message is deserialized (a 15 MB message
+        # took 0.5-0.9 s to turn into Python lists before it could be refused).
         self._sub = self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                             reliable_cmd)
+                                             reliable_cmd, raw=True)
         self._sub_traj = self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,
-                                                  self._on_trajectory, reliable_cmd)
+                                                  self._on_trajectory, reliable_cmd,
+                                                  raw=True)
         self._start_gate = self._parse_required_subscribers(
             self.get_parameter('required_subscribers').value)
         self._gate_since = time.monotonic()
@@ -258,7 +289,15 @@ class FlightSimNode(Node):
             cfg = load_vehicle_config(path or None)
         except ValueError as exc:
             raise ValueError(f'vehicle_config: {exc}') from None
-        init = cfg.initial_state
+        d('scenario_file', '', _desc(
+            "scenario YAML (config/scenarios/); its initial_state is the default of the "
+            "initial_* parameters (a params file or -p still wins); '' = the vehicle "
+            "config's initial state", read_only=True))
+        try:
+            init = scenario_initial_state(self.get_parameter('scenario_file').value,
+                                          cfg.initial_state)
+        except ValueError as exc:
+            raise ValueError(f'scenario_file: {exc}') from None
         d('step_s', float(cfg.sim.step_s), _float_desc(
             'RK4 step h [s]; a whole number of nanoseconds; must divide every publish period '
             'and the command period (default: vehicle config sim.step_s)', 1e-5, 0.01))
@@ -269,6 +308,16 @@ class FlightSimNode(Node):
             "many matched subscribers, as 'topic=N' (e.g. 'odom=2'), and joint_commands=N "
             "that many matched publishers; [''] = start at once. A recorder then holds the "
             'flight from t = 0 and no first command is lost', read_only=True))
+        pacing = self.get_parameter('pacing').value
+        d('single_writer', pacing == 'lockstep', _desc(
+            'accept joint_commands from the first writer only (while it lives); a second '
+            'writer is reported on /diagnostics either way (default: on in lockstep)'))
+        d('publish_state_on_wait', False, _desc(
+            'lockstep: a wait longer than 20 ms (wall) also publishes odom, imu and /clock '
+            'at the time waited at where they are not due, for a consumer whose tick is off '
+            'their publish grid (a controller period not a multiple of the odom period). '
+            'Where waits fall depends on the machine, so these extra samples do too; off '
+            '(the default), a consumer must tick on the grid'))
         d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
                                                0.01, 100.0))
         for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
@@ -397,6 +446,13 @@ class FlightSimNode(Node):
             if n in READ_ONLY:
                 return SetParametersResult(successful=False,
                                            reason=f'{n} is read-only (set it at start-up)')
+        rebuild = sorted(set(mine) & REBUILD)
+        if rebuild and self._sim is not None and self._sim.k > 0 and not self._sim.terminated:
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(rebuild)}: read-only while flying (t = {self._sim.t:.3f} s): '
+                'a change rebuilds the simulator, which would restart the flight at t = 0 '
+                'under the running CPG and controller; set it before the flight starts '
+                'or restart the node with the new value'))
         reason = self._check(self._read_params(mine))
         if reason is not None:
             return SetParametersResult(successful=False, reason=reason)
@@ -418,6 +474,8 @@ class FlightSimNode(Node):
         if reason is not None:
             raise ValueError(reason)
         self.pacing = vals['pacing']
+        self._single_writer = bool(vals['single_writer'])
+        self._state_on_wait = bool(vals['publish_state_on_wait'])
         self._rtf = float(vals['real_time_factor'])
         self._input_timeout = float(vals['input_timeout_s'])
         self._on_timeout = vals['lockstep_on_timeout']
@@ -457,6 +515,10 @@ class FlightSimNode(Node):
 
     def _reset_run(self):
         self._sim.reset()
+        self._seen = set()
+        self._seen_order = deque()
+        self._last_checked = None
+        self._last_msgs = {}
         self._cmds = deque()
         self._last_stamp_ns = None
         self._applied = None
@@ -488,13 +550,13 @@ class FlightSimNode(Node):
                                              clock=self._wall)
 
     # ------------------------------------------------------------ commands
-    def _on_command(self, msg: JointState):
+    def _on_command(self, raw: bytes, info: dict):
         # Drain what else is queued before returning to the executor. The executor costs
         # ~0.1-0.2 ms per callback, so a single-threaded Python node taking one message
         # per callback falls behind a flood of ~5 k/s; its reader's history then fills
         # (a keep-last one evicted the CPG's valid commands with the flood; keep-all
         # refuses and has them resent, docs/faults.md). A take and check cost ~20 us.
-        self._take_command(msg)
+        self._take_command(raw, info)
         self._drain_commands()
 
     # Messages taken per call of _drain_commands, a bound so a flood cannot starve the
@@ -507,7 +569,7 @@ class FlightSimNode(Node):
             queued = self._take_queued_command()
             if queued is None:
                 break
-            self._take_command(queued)
+            self._take_command(*queued)
 
     @staticmethod
     def _system_clock_age_ns(stamp_ns: int) -> Optional[int]:
@@ -516,158 +578,325 @@ class FlightSimNode(Node):
         age = time.time_ns() - stamp_ns
         return age if abs(age) < 60_000_000_000 else None
 
-    def _take_queued_command(self) -> Optional[JointState]:
-        """The next queued joint command, or None (the executor's own take, rclpy's
-        Subscription has no public take; rclpy is pinned in requirements.txt)."""
+    def _take_queued_command(self):
+        """(serialized bytes, message info) of the next queued joint command, or None (the
+        executor's own take, rclpy's Subscription has no public take; rclpy is pinned in
+        requirements.txt). The context may be gone at shutdown: then None."""
         sub = self._sub
-        with sub.handle:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        return None if taken is None else taken[0]
+        try:
+            with sub.handle:
+                return sub.handle.take_message(sub.msg_type, sub.raw)
+        except Exception:  # noqa: BLE001 - shutting down (the handle is invalid)
+            return None
 
-    def _take_command(self, msg: JointState):
-        cmd = self._parse(msg)
-        if cmd is not None:
-            self._counts['accepted'] += 1
-            self._last_cmd_wall = time.monotonic()
-            if self.pacing == 'realtime':
-                self._cmds.clear()
-                self._cmds.append(cmd)
-                # Age on arrival against the system clock; sim-time stamps are skipped.
-                age = self._system_clock_age_ns(cmd.stamp_ns)
-                if age is not None:
-                    self._ages.append(age)
-            elif self._cmds and self._cmds[-1].stamp_ns == cmd.stamp_ns:
-                self._cmds[-1] = cmd              # same stamp: the newer one wins
-            else:
-                self._cmds.append(cmd)
-            if self.pacing == 'lockstep':
-                self._pump_lockstep()
+    def _refuse(self, reason: str, detail: str = '') -> None:
+        self._counts[reason] += 1
+        self._last_refusal = f'{reason}: {detail}' if detail else reason
 
-    def _on_trajectory(self, msg: JointTrajectory):
-        if self.pacing != 'lockstep':
-            self._counts['trajectory_not_lockstep'] += 1
-            return
-        traj = self._parse_trajectory(msg)
-        if traj is None:
+    def _take_command(self, raw: bytes, info: Optional[dict]):
+        cmd = self._intake_joint_state(raw, info)
+        if cmd is None:
             return
         self._counts['accepted'] += 1
         self._last_cmd_wall = time.monotonic()
-        if self._cmds and self._cmds[-1].stamp_ns == traj.stamp_ns:
-            self._cmds[-1] = traj                 # same stamp: the newer one wins
+        if self.pacing == 'realtime':
+            self._cmds.clear()
+            self._cmds.append(cmd)
+            # Age on arrival against the system clock; sim-time stamps are skipped.
+            age = self._system_clock_age_ns(cmd.stamp_ns)
+            if age is not None:
+                self._ages.append(age)
         else:
-            self._cmds.append(traj)
-        self._pump_lockstep()
+            self._insert_lockstep(cmd)
+            self._pump_lockstep()
 
-    def _joint_index(self, names) -> Optional[list]:
-        """Indices of a message's joint names in the simulator's order, or None (the
-        reason counted)."""
-        n = len(names)
-        if len(set(names)) != n:
-            self._counts['duplicate_name'] += 1
-            return None
-        unknown = [x for x in names if x not in self._index]
-        if unknown:
-            self._counts['unknown_name'] += 1
-            return None
-        if n != len(self._names):
-            self._counts['missing_name'] += 1
-            return None
-        return [self._index[x] for x in names]
+    def _insert_lockstep(self, cmd: _Command) -> None:
+        """Keep the lockstep commands in stamp order; the same stamp: the newer one wins."""
+        cmds = self._cmds
+        if not cmds or cmd.stamp_ns > cmds[-1].stamp_ns:
+            cmds.append(cmd)
+            return
+        i = bisect.bisect_left([c.stamp_ns for c in cmds], cmd.stamp_ns)
+        if i < len(cmds) and cmds[i].stamp_ns == cmd.stamp_ns:
+            cmds[i] = cmd
+        else:
+            cmds.insert(i, cmd)
 
-    def _stamp_ok(self, stamp: int) -> bool:
-        """Not stamped before the newest accepted command, nor further ahead than the lead
-        (see _parse); the reason counted."""
-        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
-            self._counts['stamp_backwards'] += 1
-            return False
-        ref = self._sim.k * self._h_ns
-        if self._last_stamp_ns is not None:
-            ref = max(ref, self._last_stamp_ns)
-        if stamp > ref + self._max_lead_ns:
-            self._counts['stamp_ahead'] += 1
-            return False
-        return True
-
-    def _parse_trajectory(self, msg: JointTrajectory) -> Optional[_Trajectory]:
-        idx = self._joint_index(list(msg.joint_names))
-        if idx is None:
-            return None
-        n = len(idx)
-        m = len(msg.points)
-        if not 2 <= m <= MAX_TRAJECTORY_POINTS:
-            self._counts['length_mismatch'] += 1
-            return None
-        pos = np.zeros((m, 8))
-        vel = np.zeros((m, 8))
-        offsets = np.empty(m, dtype=np.int64)
-        for i, pt in enumerate(msg.points):
-            if len(pt.positions) != n or len(pt.velocities) != n:
-                self._counts['length_mismatch'] += 1
-                return None
-            pos[i, idx] = pt.positions
-            vel[i, idx] = pt.velocities
-            offsets[i] = pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec
-        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
-            self._counts['non_finite'] += 1
-            return None
-        if offsets[0] != 0 or np.any(np.diff(offsets) <= 0):
-            self._counts['trajectory_times'] += 1
-            return None
-        stamp = stamp_to_ns(msg.header.stamp)
-        if not self._stamp_ok(stamp):
-            return None
-        clamped = np.clip(pos, self._lo, self._hi)
-        nc = int(np.count_nonzero(clamped != pos))
-        if nc:
-            self._counts['clamped_angles'] += nc
-        self._last_stamp_ns = stamp
-        times = np.array([self._stamp_s(int(stamp + o)) for o in offsets])
-        return _Trajectory(stamp, int(stamp + offsets[-1]), self._h_ns, times, clamped, vel)
-
-    def _parse(self, msg: JointState) -> Optional[_Command]:
-        names = list(msg.name)
-        idx = self._joint_index(names)
-        if idx is None:
-            return None
-        n = len(names)
-        if len(msg.position) != n or len(msg.velocity) not in (0, n):
-            self._counts['length_mismatch'] += 1
-            return None
-        pos = np.zeros(8)
-        vel = np.zeros(8)
-        p = np.asarray(msg.position, dtype=float)
-        v = np.asarray(msg.velocity, dtype=float) if len(msg.velocity) else np.zeros(n)
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
-            self._counts['non_finite'] += 1
-            return None
-        pos[idx] = p
-        vel[idx] = v
-        stamp = stamp_to_ns(msg.header.stamp)
-        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
-            self._counts['stamp_backwards'] += 1
-            return None
-        # Commands are stamped in simulated time (lockstep, or a CPG on /clock) or, in
-        # realtime pacing only, on the system clock (a CPG on the wall clock). A stamp
-        # further than the lead ahead of that reference and of the newest accepted stamp
-        # is wrong (and would lock every later command out as "stamped backwards"); the
-        # newest stamp keeps a producer that runs ahead steadily (a CPG on the wall clock
-        # rate while lockstep lags) from being cut off.
+    def _own_time_ns(self, stamp: int) -> int:
+        """The node's own time a command stamp is measured against: the simulated time;
+        in realtime pacing whichever of it and the system clock is nearer the stamp (a
+        CPG on /clock stamps in simulated time, one on the wall clock on the system
+        clock)."""
         ref = self._sim.k * self._h_ns
         if self.pacing == 'realtime':
             wall = time.time_ns()
             if abs(stamp - wall) < abs(stamp - ref):
                 ref = wall
-        if self._last_stamp_ns is not None:
-            ref = max(ref, self._last_stamp_ns)
-        if stamp > ref + self._max_lead_ns:
-            self._counts['stamp_ahead'] += 1
+        return ref
+
+    def _intake_joint_state(self, raw: bytes, info: Optional[dict]) -> Optional[_Command]:
+        """One serialized JointState checked against `contract.JOINT_COMMANDS`: the
+        command, or None (refused, counted by reason: its writer's, if it is not the
+        accepted writer's, else what is wrong with it). Sizes first, before any work."""
+        self._counts['taken'] += 1
+        if len(raw) > contract.MAX_MESSAGE_BYTES:
+            cmd, reason, detail = None, 'oversized', f'{len(raw)} bytes'
+        else:
+            cmd, reason, detail = self._check_joint_state(raw)
+        if not self._writer_ok(info, reason is None):
             return None
-        clamped = np.clip(pos, self._lo, self._hi)
-        nc = int(np.count_nonzero(clamped != pos))
+        if reason == 'stamp_backwards' and self._is_repeat(self._last_checked):
+            # A command taken before, sent again (the CPG re-sends a set's commands when
+            # the loop waits): not a refusal, counted as a repeat.
+            self._counts['repeated'] += 1
+            return None
+        if reason is not None:
+            self._refuse(reason, detail)
+            return None
+        self._remember(cmd)
+        nc = int(np.count_nonzero(cmd.pos != cmd.raw_pos))
         if nc:
             self._counts['clamped_angles'] += nc
-        self._last_stamp_ns = stamp
-        return _Command(stamp, clamped, vel)
+        own = self._own_time_ns(cmd.stamp_ns)
+        if cmd.stamp_ns <= own + self._ahead_tolerance_ns():
+            # A command ahead of the node's time by more than a step of the CPG's promise
+            # does not raise the bar for the ones after it.
+            self._last_stamp_ns = cmd.stamp_ns if self._last_stamp_ns is None else max(
+                self._last_stamp_ns, cmd.stamp_ns)
+        return cmd
+
+    _REMEMBER = 4096      # accepted commands remembered, to tell a repeat from a refusal
+
+    def _remember(self, cmd: _Command) -> None:
+        key = (cmd.stamp_ns, cmd.raw_pos.tobytes(), cmd.vel.tobytes())
+        self._seen.add(key)
+        self._seen_order.append(key)
+        if len(self._seen_order) > self._REMEMBER:
+            self._seen.discard(self._seen_order.popleft())
+
+    def _is_repeat(self, key) -> bool:
+        return key is not None and key in self._seen
+
+    def _check_joint_state(self, raw: bytes):
+        """(command, None, '') or (None, reason, detail) for a serialized JointState."""
+        self._last_checked = None
+        try:
+            msg = deserialize_message(raw, JointState)
+        except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
+            return None, 'oversized', f'not a JointState: {exc}'
+        n = len(msg.name)
+        if max(n, len(msg.position), len(msg.velocity), len(msg.effort)) > contract.MAX_JOINTS \
+                or len(msg.header.frame_id) > contract.MAX_TEXT \
+                or any(len(x) > contract.MAX_TEXT for x in msg.name):
+            return None, 'oversized', 'more entries or longer names than any vehicle has'
+        idx, reason = self._names_reason(list(msg.name))
+        if reason:
+            return None, reason, ''
+        if len(msg.position) != n or len(msg.velocity) not in (0, n):
+            return None, 'length_mismatch', ''
+        p = np.asarray(msg.position, dtype=float)
+        v = np.asarray(msg.velocity, dtype=float) if len(msg.velocity) else np.zeros(n)
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))
+                and np.all(np.abs(v) <= contract.MAX_JOINT_RATE_RAD_S)):
+            return None, 'non_finite', ''
+        pos = np.zeros(8)
+        vel = np.zeros(8)
+        pos[idx] = p
+        vel[idx] = v
+        stamp = stamp_to_ns(msg.header.stamp)
+        own = self._own_time_ns(stamp)
+        if stamp < self._stamp_floor_ns(own):
+            self._last_checked = (stamp, pos.tobytes(), vel.tobytes())
+            return None, 'stamp_backwards', ''
+        # The lead from the node's own time, never from the last command accepted: a chain
+        # of commands each a little ahead of the one before got through that way.
+        if stamp > own + self._max_lead_ns:
+            return None, 'stamp_ahead', f'{(stamp - own) * 1e-9:.3f} s ahead'
+        cmd = _Command(stamp, np.clip(pos, self._lo, self._hi), vel)
+        cmd.raw_pos = pos
+        return cmd, None, ''
+
+    def _on_trajectory(self, raw: bytes, info: dict):
+        traj = self._intake_joint_trajectory(raw, info)
+        if traj is None:
+            return
+        self._counts['accepted'] += 1
+        self._last_cmd_wall = time.monotonic()
+        self._insert_lockstep(traj)
+        self._pump_lockstep()
+
+    def _intake_joint_trajectory(self, raw: bytes, info: Optional[dict]):
+        """One serialized JointTrajectory checked against `contract.JOINT_TRAJECTORY`
+        (lockstep only): the stretch, or None (refused, counted by reason as a command)."""
+        self._counts['taken'] += 1
+        if len(raw) > contract.MAX_TRAJECTORY_BYTES:
+            traj, reason, detail = None, 'oversized', f'{len(raw)} bytes'
+        elif self.pacing != 'lockstep':
+            traj, reason, detail = None, 'trajectory_not_lockstep', 'hardware gets joint_commands'
+        else:
+            traj, reason, detail = self._check_joint_trajectory(raw)
+        if not self._writer_ok(info, reason is None):
+            return None
+        if reason == 'stamp_backwards' and self._is_repeat(self._last_checked):
+            self._counts['repeated'] += 1
+            return None
+        if reason is not None:
+            self._refuse(reason, detail)
+            return None
+        self._remember(traj)
+        nc = int(np.count_nonzero(traj.pos != traj.raw_pos))
+        if nc:
+            self._counts['clamped_angles'] += nc
+        return traj
+
+    def _names_reason(self, names):
+        """(joint indices, None) or (None, reason) for a message's joint names."""
+        n = len(names)
+        if len(set(names)) != n:
+            return None, 'duplicate_name'
+        if any(x not in self._index for x in names):
+            return None, 'unknown_name'
+        if n != len(self._names):
+            return None, 'missing_name'
+        return [self._index[x] for x in names], None
+
+    def _check_joint_trajectory(self, raw: bytes):
+        """(stretch, None, '') or (None, reason, detail) for a serialized JointTrajectory."""
+        self._last_checked = None
+        try:
+            msg = deserialize_message(raw, JointTrajectory)
+        except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
+            return None, 'oversized', f'not a JointTrajectory: {exc}'
+        names = list(msg.joint_names)
+        m = len(msg.points)
+        if len(names) > contract.MAX_JOINTS or m > contract.MAX_TRAJECTORY_POINTS \
+                or len(msg.header.frame_id) > contract.MAX_TEXT \
+                or any(len(x) > contract.MAX_TEXT for x in names):
+            return None, 'oversized', f'{len(names)} joints, {m} points'
+        idx, reason = self._names_reason(names)
+        if reason:
+            return None, reason, ''
+        n = len(idx)
+        if m < 2:
+            return None, 'length_mismatch', f'{m} points (at least 2)'
+        pos = np.zeros((m, 8))
+        vel = np.zeros((m, 8))
+        offsets = np.empty(m, dtype=np.int64)
+        for i, pt in enumerate(msg.points):
+            if len(pt.positions) != n or len(pt.velocities) != n:
+                return None, 'length_mismatch', f'point {i}'
+            pos[i, idx] = pt.positions
+            vel[i, idx] = pt.velocities
+            offsets[i] = pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+                and np.all(np.abs(vel) <= contract.MAX_JOINT_RATE_RAD_S)):
+            return None, 'non_finite', ''
+        if offsets[0] != 0 or np.any(np.diff(offsets) <= 0) \
+                or offsets[-1] > contract.MAX_TRAJECTORY_S * 1e9:
+            return None, 'trajectory_times', ('time_from_start must start at 0, increase, '
+                                              f'and end within {contract.MAX_TRAJECTORY_S:g} s')
+        stamp = stamp_to_ns(msg.header.stamp)
+        own = self._own_time_ns(stamp)
+        if stamp < self._stamp_floor_ns(own):
+            self._last_checked = (stamp, pos.tobytes(), vel.tobytes())
+            return None, 'stamp_backwards', ''
+        if stamp > own + self._max_lead_ns:
+            return None, 'stamp_ahead', f'{(stamp - own) * 1e-9:.3f} s ahead'
+        times = np.array([self._stamp_s(int(stamp + o)) for o in offsets])
+        traj = _Trajectory(stamp, int(stamp + offsets[-1]), self._h_ns, times,
+                           np.clip(pos, self._lo, self._hi), vel)
+        traj.raw_pos = pos
+        return traj, None, ''
+
+    def _ahead_tolerance_ns(self) -> int:
+        """How far ahead of the node's time an accepted stamp still counts as the newest
+        (the floor for stamp_backwards): realtime, the command timeout (a producer's
+        clock a little ahead); lockstep, the whole lead (commands come in stamp order
+        and are kept so, the floor is the command in force, _stamp_floor_ns)."""
+        return int(self._cmd_timeout * 1e9) if self.pacing == 'realtime' else self._max_lead_ns
+
+    def _stamp_floor_ns(self, own: int) -> int:
+        """Commands stamped before this are refused as stamped backwards."""
+        if self.pacing == 'lockstep':
+            # The command in force at the simulated time: the newest stamped <= t.
+            floor = None
+            for c in self._cmds:
+                if c.stamp_ns <= own:
+                    floor = c.stamp_ns
+                else:
+                    break
+            return -1 if floor is None else floor
+        return -1 if self._last_stamp_ns is None else self._last_stamp_ns
+
+    def _writer_ok(self, info: Optional[dict], valid: bool) -> bool:
+        """single_writer: only the accepted writer's commands.
+
+        rclpy's message info has no publisher id, so writers are told apart by their
+        publication sequence numbers: each writer numbers its messages 1, 2, 3, ... and a
+        reliable keep-all reader gets them in order, so each message continues the one
+        stream whose last number is one less (a new writer starts at 1). The accepted
+        stream is the first to deliver a valid command. Where two streams have the same
+        last number (another writer has sent exactly as many), the message goes to the
+        accepted stream only if it is a valid command. Once a writer has left the graph
+        (a restarted CPG), the next stream with a valid command is accepted.
+        """
+        seq = None if info is None else info.get('publication_sequence_number')
+        if seq is None or seq <= 0 or not self._single_writer:
+            return True                 # no numbers from the middleware: nothing to tell
+        heads = self._streams
+        candidates = [sid for sid, head in heads.items() if head == seq - 1]
+        if self._ours in candidates and (len(candidates) == 1 or valid):
+            sid = self._ours
+        elif candidates:
+            sid = next(c for c in candidates if c != self._ours)
+        else:
+            self._stream_ids += 1
+            sid = self._stream_ids
+            if len(heads) >= 32:        # forget the stream heard from longest ago
+                heads.pop(next(k for k in heads if k != self._ours))
+        heads.pop(sid, None)
+        heads[sid] = seq                # most recent last (dict order)
+        if self._ours is None or self._writer_left():
+            if valid:
+                self._ours = sid
+                self._update_writers()
+                self._writers_at_lock = set(self._writers)
+            return True
+        if sid == self._ours:
+            return True
+        self._refuse('other_writer', f'publication sequence number {seq} (another stream)')
+        return False
+
+    def _writer_left(self) -> bool:
+        """True if a writer present when the accepted stream was chosen has left the
+        graph (looked up at most every 50 ms: a flood of another writer's commands must
+        not cost a graph query each)."""
+        now = time.monotonic()
+        if now - self._writers_checked < 0.05:
+            return False
+        self._writers_checked = now
+        self._update_writers()
+        if self._writers_at_lock - set(self._writers):
+            self._ours = None
+            return True
+        return False
+
+    def _update_writers(self) -> None:
+        """The writers of joint_commands from the graph (endpoint gid -> node name)."""
+        try:
+            infos = (self.get_publishers_info_by_topic(self._sub.topic_name)
+                     + self.get_publishers_info_by_topic(self._sub_traj.topic_name))
+        except Exception:  # noqa: BLE001 - shutting down
+            return
+        self._writers = {bytes(i.endpoint_gid): f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                         for i in infos}
+        names = sorted(set(self._writers.values()))     # a node with both topics: once
+        if len(names) > 1 and names != self._writer_names:
+            self.get_logger().warning(
+                f'{len(names)} writers on {COMMAND_TOPIC}: {", ".join(names)}; '
+                + ('only the first one\'s commands are accepted (single_writer)'
+                   if self._single_writer else 'all are accepted (single_writer off)'))
+        self._writer_names = names
 
     # ------------------------------------------------------------ lockstep
     def _steps_to_next_publish(self, k: int) -> int:
@@ -799,14 +1028,18 @@ class FlightSimNode(Node):
             if self._wait_since is not None:
                 waited = now - self._wait_since
                 self._waited_s = waited
-                if waited > WAIT_PUBLISH_S:
-                    # the state for t, also where no stream is due (so no consumer deadlocks)
+                if waited > WAIT_PUBLISH_S and self._state_on_wait:
+                    # the state for t, also where no stream is due (a consumer whose tick
+                    # is off the publish grid); timing decides where, so it is opt-in
                     self._publish_state_before_wait(self._sim.k)
-                    if now - self._last_heartbeat > WAIT_REPUBLISH_S:
-                        # again now and then: a consumer that joined late gets it too
-                        self._last_heartbeat = now
-                        for s in ('odom', 'imu', 'clock'):
-                            self._publish(s, self._sim.k)
+                if waited > WAIT_PUBLISH_S and now - self._last_heartbeat > WAIT_REPUBLISH_S:
+                    # Now and then the last state published again, the same messages: a
+                    # consumer that joined late gets it; one that has it sees a repeat
+                    # (the controller then re-sends its last set, which the CPG applies
+                    # once). Never a new sample: where the wait falls depends on timing.
+                    self._last_heartbeat = now
+                    for s in ('odom', 'imu', 'clock'):
+                        self._republish(s)
                 if waited > self._input_timeout:
                     if not self._wait_reported:
                         self._counts['lockstep_timeouts'] += 1
@@ -922,12 +1155,23 @@ class FlightSimNode(Node):
             if every > 0 and k % every == 0 and self._published[s] != k:
                 self._publish(s, k)
 
+    def _republish(self, stream):
+        """The last message of `stream` again; the state at t if none went out yet."""
+        last = self._last_msgs.get(stream)
+        if last is None:
+            self._publish(stream, self._sim.k)
+            return
+        pub, msg = last
+        pub.publish(msg)
+
     def _publish(self, stream, k):
         self._published[stream] = k
         sim = self._sim
         stamp = ns_to_stamp(k * self._h_ns)
         if stream == 'clock':
-            self._pub_clock.publish(ClockMsg(clock=stamp))
+            m = ClockMsg(clock=stamp)
+            self._pub_clock.publish(m)
+            self._last_msgs['clock'] = (self._pub_clock, m)
             return
         if stream == 'odom':
             p, q, v, w = frames.state_to_enu_flu(sim._x)
@@ -941,7 +1185,11 @@ class FlightSimNode(Node):
             tl, ta = m.twist.twist.linear, m.twist.twist.angular
             tl.x, tl.y, tl.z = (float(a) for a in v)
             ta.x, ta.y, ta.z = (float(a) for a in w)
+            if not _finite_msg(p, q, v, w):
+                self._nonfinite_output(stream)
+                return
             self._pub_odom.publish(m)
+            self._last_msgs['odom'] = (self._pub_odom, m)
         elif stream == 'imu':
             r = sim.imu()
             m = Imu()
@@ -962,7 +1210,11 @@ class FlightSimNode(Node):
                 m.angular_velocity_covariance[8] = gs
             m.linear_acceleration_covariance[0] = m.linear_acceleration_covariance[4] = \
                 m.linear_acceleration_covariance[8] = as_
+            if not _finite_msg(q, w, f):
+                self._nonfinite_output(stream)
+                return
             self._pub_imu.publish(m)
+            self._last_msgs['imu'] = (self._pub_imu, m)
         elif stream == 'wrench':
             F, M = sim.aero_wrench()
             F, M = frames.frd_to_flu(F), frames.frd_to_flu(M)
@@ -971,11 +1223,17 @@ class FlightSimNode(Node):
             m.header.frame_id = self._body_frame
             m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = (float(a) for a in F)
             m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = (float(a) for a in M)
+            if not _finite_msg(F, M):
+                self._nonfinite_output(stream)
+                return
             self._pub_wrench.publish(m)
         elif stream == 'wingtips':
             body = sim.wingtips_body()
             tb = frames.frd_to_flu(body)
             tw = frames.ned_to_enu(sim.wingtips_world(body))
+            if not _finite_msg(tb, tw):
+                self._nonfinite_output(stream)
+                return
             for pub, pts, frame in ((self._pub_tips, tb, self._body_frame),
                                     (self._pub_tips_w, tw, self._world_frame)):
                 m = PoseArray()
@@ -988,8 +1246,16 @@ class FlightSimNode(Node):
                     m.poses.append(pose)
                 pub.publish(m)
 
+    def _nonfinite_output(self, stream):
+        """A non-finite output is never published; counted and logged (the simulator's
+        own divergence check ends such a run as a terminal event)."""
+        self._counts['nonfinite_outputs'] += 1
+        self.get_logger().error(f'{stream} at t = {self._sim.t:.6f} s is not finite: not '
+                                'published', throttle_duration_sec=1.0)
+
     def _publish_diagnostics(self):
         sim = self._sim
+        self._update_writers()
         st = DiagnosticStatus()
         st.name = f'{self.get_name()}: simulator'
         st.hardware_id = 'cpg_flight_sim'
@@ -1005,9 +1271,20 @@ class FlightSimNode(Node):
             st.level = DiagnosticStatus.WARN
             st.message = (f'watchdog: {COMMAND_TOPIC} stale (> {self._cmd_timeout:g} s); wings '
                           'in the safe state')
-        elif rejected:
+        elif rejected or len(self._writer_names) > 1:
             st.level = DiagnosticStatus.WARN
-            st.message = f'{rejected} joint command(s) rejected'
+            problems = []
+            if len(self._writer_names) > 1:
+                problems.append(
+                    f'second writer on {COMMAND_TOPIC} ({", ".join(self._writer_names)})'
+                    + ('; only the first one\'s commands accepted' if self._single_writer
+                       else ''))
+            if rejected:
+                parts = ', '.join(f'{k} {self._counts[k]}' for k in REJECT_REASONS
+                                  if self._counts[k])
+                problems.append(f'{rejected} joint command(s) rejected ({parts}); last: '
+                                f'{self._last_refusal}')
+            st.message = '; '.join(problems)
         else:
             st.level = DiagnosticStatus.OK
             st.message = 'running' if sim.k > 0 else 'ready'
@@ -1016,7 +1293,12 @@ class FlightSimNode(Node):
               ('rejected_total', str(rejected)), ('watchdog_active', str(self._watchdog)),
               ('waiting_for', COMMAND_TOPIC if self._wait_since is not None else ''),
               ('waited_s', f'{self._waited_s:.3f}' if self._wait_since is not None else '0'),
-              ('terminal_event', sim.event.message if sim.terminated else '')]
+              ('terminal_event', sim.event.message if sim.terminated else ''),
+              ('single_writer', str(self._single_writer)),
+              ('writers', str(len(self._writer_names))),
+              ('writer_names', ', '.join(self._writer_names)),
+              ('second_writer', str(len(self._writer_names) > 1)),
+              ('last_refusal', self._last_refusal)]
         if self.pacing == 'realtime' and self._ages:
             a = np.asarray(self._ages) * 1e-6
             kv += [('command_age_ms_p50', f'{np.percentile(a, 50):.3f}'),

@@ -397,14 +397,45 @@ def vehicle_config_from_dict(data: Mapping[str, Any]) -> VehicleConfig:
                                  {'enabled', 'bandwidth_rad_s', 'rate_limit_rad_s'}))
     s0 = _take(data.get('initial_state'), 'initial_state', {
         'position_ned_m', 'velocity_body_m_s', 'euler_deg', 'omega_body_rad_s'})
-    if 'euler_deg' in s0:
-        s0['euler_rad'] = tuple(math.radians(x) for x in _vec3('initial_state.euler_deg',
-                                                               s0.pop('euler_deg')))
-    init = InitialState(**s0)
+    init = _initial_state_from(s0)
     sim = SimOptions(**_take(data.get('sim'), 'sim', {'step_s', 'ground_altitude_m',
                                                       'max_speed_m_s', 'max_rate_rad_s'}))
     return VehicleConfig(vehicle=vehicle, joints=joints, actuator=act, initial_state=init,
                          sim=sim)
+
+
+def _initial_state_from(s0: dict, base: Optional[InitialState] = None) -> InitialState:
+    s0 = dict(s0)
+    if 'euler_deg' in s0:
+        s0['euler_rad'] = tuple(math.radians(x) for x in _vec3('initial_state.euler_deg',
+                                                               s0.pop('euler_deg')))
+    return replace(base, **s0) if base is not None else InitialState(**s0)
+
+
+def scenario_initial_state(path: Optional[str], default: InitialState) -> InitialState:
+    """The ``initial_state`` section of a scenario file (config/scenarios/*.yaml: keys
+    ``position_ned_m``, ``velocity_body_m_s``, ``euler_deg``, ``omega_body_rad_s``, each
+    optional) on top of ``default``; ``default`` itself for an empty path or a scenario
+    without one. ValueError names the file and what is wrong."""
+    if not path:
+        return default
+    import yaml
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f'scenario file {str(p)!r} does not exist')
+    try:
+        with open(p, 'r', encoding='utf-8') as f:
+            data = yaml.safe_load(f) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f'{p}: not valid YAML: {e}') from None
+    if not isinstance(data, Mapping):
+        raise ValueError(f'{p}: a scenario is a mapping (name, duration_s, initial_state, ...)')
+    try:
+        s0 = _take(data.get('initial_state'), 'initial_state', {
+            'position_ned_m', 'velocity_body_m_s', 'euler_deg', 'omega_body_rad_s'})
+        return _initial_state_from(s0, default)
+    except ValueError as e:
+        raise ValueError(f'{p}: {e}') from None
 
 
 def default_vehicle_config_path() -> Optional[Path]:

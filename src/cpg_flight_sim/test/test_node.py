@@ -317,11 +317,13 @@ def test_two_segment_vehicle_takes_the_fold_joints(harness, tmp_path):
     assert jp[6] == pytest.approx(0.3 + 1e-3) and jp[7] == pytest.approx(0.3 + 1e-3)
 
 
-def test_stamp_ahead_is_measured_from_the_nearer_clock_and_the_newest_stamp(harness):
+def test_stamp_ahead_is_measured_from_the_nearer_clock_never_the_last_command(harness):
     """Realtime pacing with sim-time stamps (a CPG on /clock): one stamped 1000 s ahead is
     refused (ahead of the simulated time, however far behind the system clock it is);
-    wall-clock stamps are taken; a producer whose stamps run ahead in steps smaller than
-    the lead is never cut off."""
+    wall-clock stamps are taken. In lockstep a chain of commands each 0.6 s after the one
+    before (each within the 1-s lead of the one before) is accepted only as far as the
+    lead from the simulated time reaches (issue 21, case 4: measured from the newest
+    accepted command, the chain went through)."""
     h = harness(pacing='realtime', initial_position_ned_m=[0.0, 0.0, -10000.0],
                 hold_attitude=True)
     h.wait_matched()
@@ -332,12 +334,16 @@ def test_stamp_ahead_is_measured_from_the_nearer_clock_and_the_newest_stamp(harn
                   == 5)
     c = h.node.counts()
     assert c['stamp_ahead'] == 2 and c['accepted'] == 3
-    h2 = harness()                                      # lockstep
+    # lockstep, held at t = 0 by its start gate (no odometry reader matches 5)
+    h2 = harness(required_subscribers=['odom=5'])
     h2.wait_matched()
     for k in range(5):
         h2.pub.publish(joint_msg(k * 600_000_000, p, v))   # 0.6 s apart: 2.4 s ahead at last
-    assert h2.spin(5.0, lambda: h2.node.counts()['accepted'] == 5)
-    assert h2.node.counts()['stamp_ahead'] == 0
+    assert h2.spin(5.0, lambda: h2.node.counts()['accepted'] +
+                   h2.node.counts()['stamp_ahead'] == 5)
+    c = h2.node.counts()
+    assert h2.node.simulator.k == 0
+    assert c['accepted'] == 2 and c['stamp_ahead'] == 3
 
 
 def test_realtime_loop_times_itself(harness):

@@ -33,7 +33,10 @@ Pacing (`pacing`, read-only):
   Sets from the topic apply from the next step.
 * `lockstep` (docs/architecture.md): a set stamped t_c with period_s = T_c > 0 is
   applied at CPG time t_c, and commands stamped < t_c + T_c are then published at
-  once; then the node waits for the next set. With `wait_for_parameters` nothing is
+  once (once `joint_commands` has a matched reader: commands sent to none would be lost
+  and the simulator would wait for them for good); then the node waits for the next
+  set. The same set received again (a controller re-sends its last set while the loop
+  waits) is applied once only. With `wait_for_parameters` nothing is
   published before the first set, and the CPG's time starts at that set's stamp;
   without it, the node runs on the clock until a set with a promise comes. A wait longer
   than `input_timeout_s` (wall clock) is reported on `/diagnostics` naming the topic and
@@ -57,6 +60,8 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
 from cpg_interfaces.msg import CpgState
+from cpg_node_common.clock_guard import guard_clock
+from cpg_node_common.contract import check_size, check_text, Refusals, Refused
 from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -66,9 +71,11 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from . import contract
 from .graph import BUILTIN_GRAPHS
 from .network import (CpgParameters, NetworkConfig, SCALAR_NAMES, check_step_size, from_flat,
                       to_flat)
@@ -79,6 +86,10 @@ MAX_CATCH_UP_STEPS = 5000
 LOCKSTEP_CHUNK_STEPS = 500      # at most this many steps per callback (about 27 ms)
 CLOCK_JUMP_BACK_NS = 500_000_000  # clock pacing restarts from a clock gone back by more
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+LOCKSTEP_DECIMATION = ('publish_decimation is 1 in lockstep pacing and cannot change: the '
+                       'simulator steps past t only with a command stamped at or after t, '
+                       'so a skipped step would stall the loop for good; use clock pacing '
+                       'to publish every n-th step')
 
 
 def _float_desc(text, lo, hi, read_only=False):
@@ -97,19 +108,7 @@ def _str_desc(text, read_only=True):
     return ParameterDescriptor(description=text, read_only=read_only)
 
 
-SCALAR_DESCRIPTORS = {
-    'frequency_hz': ('flapping frequency omega / (2 pi) [Hz], > 0', 0.01, 50.0),
-    'sigma': ('Hopf bifurcation parameter (Eq. 1): +1 flapping, -1 gliding', -1.0, 1.0),
-    'split_cycle_delta_rad_s': ('split-cycle delta of Eq. (3) [rad/s], 0 <= delta < omega/2; '
-                                '0 = symmetric stroke', 0.0, 150.0),
-    'coupling_gain': ('coupling gain k of Eq. (2), >= 0 (Table 1: 50)', 0.0, 1000.0),
-    'convergence_rate': ('convergence rate lambda of Eq. (1), > 0 (Table 1: 10)', 1e-3, 1000.0),
-    'synchronized_ramp_s': ('changes of the phase offsets and amplitudes: 0 = Eq. (2), in '
-                            'force at once, the coupling pulls; T > 0 = the values in force '
-                            'ramp to new ones over T [s] with the oscillators turned and '
-                            'scaled along, synchronized throughout (docs/cpg_network.md)',
-                            0.0, 10.0),
-}
+SCALAR_DESCRIPTORS = {n: (text, lo, hi) for n, (text, lo, hi, _) in contract.SCALARS.items()}
 
 
 def stamp_to_ns(stamp) -> int:
@@ -121,33 +120,63 @@ def ns_to_stamp(t_ns: int) -> TimeMsg:
 
 
 def params_from_msg(msg, base: CpgParameters, graph) -> CpgParameters:
-    """A CpgParameters message on top of `base`; ValueError (whole set refused) if invalid.
+    """A CpgParameters message on top of `base`, checked against the edge's contract
+    (`contract.CPG_PARAMETERS`); :class:`Refused` (the whole set) if anything is invalid.
 
-    Scalars are always taken from the message; empty arrays leave the values unchanged.
+    Sizes first (before any value is read), then names, then every value's range; scalars
+    are always taken from the message; empty arrays leave the values unchanged.
     """
+    n_names, n_lead, n_follow, n_off = (len(msg.joint_names), len(msg.phase_leaders),
+                                        len(msg.phase_followers), len(msg.phase_offsets_rad))
+    for label, n, most in (('joint_names', n_names, contract.MAX_NAMES),
+                           ('amplitudes_rad', len(msg.amplitudes_rad), contract.MAX_NAMES),
+                           ('biases_rad', len(msg.biases_rad), contract.MAX_NAMES),
+                           ('phase_leaders', n_lead, contract.MAX_OFFSETS),
+                           ('phase_followers', n_follow, contract.MAX_OFFSETS),
+                           ('phase_offsets_rad', n_off, contract.MAX_OFFSETS)):
+        reason = check_size(label, n, most)
+        if reason:
+            raise Refused('oversized', reason)
+    reason = check_text('header.frame_id', msg.header.frame_id, contract.MAX_TEXT)
+    if reason:
+        raise Refused('oversized', reason)
+    for label in ('joint_names', 'phase_leaders', 'phase_followers'):
+        for n in getattr(msg, label):
+            reason = check_text(f'a name in {label}', n, contract.MAX_TEXT)
+            if reason:
+                raise Refused('bad_names', reason)
     names = [str(n) for n in msg.joint_names]
     amps = list(msg.amplitudes_rad)
     biases = list(msg.biases_rad)
     if len(set(names)) != len(names):
-        raise ValueError(f'joint_names repeats a joint: {names}')
+        raise Refused('bad_names', f'joint_names repeats a joint: {names}')
     for label, arr in (('amplitudes_rad', amps), ('biases_rad', biases)):
         if arr and len(arr) != len(names):
-            raise ValueError(f'{label} has {len(arr)} values for {len(names)} joint_names; give '
-                             'one per joint name, or none to leave them unchanged')
+            raise Refused('bad_names', f'{label} has {len(arr)} values for {len(names)} '
+                          'joint_names; give one per joint name, or none to leave them '
+                          'unchanged')
     unknown = [n for n in names if n not in graph.joints]
     if unknown:
-        raise ValueError(f'unknown joint names {unknown}; this node has {list(graph.joints)}')
+        raise Refused('bad_names', f'unknown joint names {unknown}; this node has '
+                      f'{list(graph.joints)}')
     leaders = [str(n) for n in msg.phase_leaders]
     followers = [str(n) for n in msg.phase_followers]
     offsets = list(msg.phase_offsets_rad)
     if not (len(leaders) == len(followers) == len(offsets)):
-        raise ValueError(f'phase_leaders ({len(leaders)}), phase_followers ({len(followers)}) '
-                         f'and phase_offsets_rad ({len(offsets)}) must have equal lengths')
+        raise Refused('bad_names', f'phase_leaders ({len(leaders)}), phase_followers '
+                      f'({len(followers)}) and phase_offsets_rad ({len(offsets)}) must have '
+                      'equal lengths')
     for n in leaders + followers:
         if n not in graph.joints:
-            raise ValueError(f'phase offset names unknown joint {n!r}; this node has '
-                             f'{list(graph.joints)}')
-    changes = {f: getattr(msg, f) for f in SCALAR_NAMES}
+            raise Refused('bad_names', f'phase offset names unknown joint {n!r}; this node '
+                          f'has {list(graph.joints)}')
+    for f in SCALAR_NAMES:
+        contract.SCALAR_RULES[f].require(getattr(msg, f))
+    contract.AMPLITUDE.require_all(amps, names)
+    contract.BIAS.require_all(biases, names)
+    contract.OFFSET.require_all(offsets, [f'{a}.{b}' for a, b in zip(leaders, followers)])
+    contract.PERIOD.require(msg.period_s)
+    changes = {f: float(getattr(msg, f)) for f in SCALAR_NAMES}
     if amps:
         changes['amplitudes_rad'] = dict(zip(names, amps))
     if biases:
@@ -155,10 +184,17 @@ def params_from_msg(msg, base: CpgParameters, graph) -> CpgParameters:
     if offsets:
         pairs = list(zip(leaders, followers))
         if len(set(pairs)) != len(pairs):
-            raise ValueError('a phase offset pair is given twice')
+            raise Refused('bad_names', 'a phase offset pair is given twice')
+        both = sorted({tuple(sorted(pq)) for pq in pairs if (pq[1], pq[0]) in set(pairs)})
+        if both:
+            raise Refused('bad_names', f'phase offset pairs given both ways: {both}; give '
+                          'each pair once, in one orientation')
         changes['phase_offsets_rad'] = dict(zip(pairs, offsets))
-    p = base.updated(**changes)
-    p.validate_for(graph)
+    try:
+        p = base.updated(**changes)
+        p.validate_for(graph)
+    except (ValueError, TypeError) as exc:
+        raise Refused('bad_names', str(exc)) from None
     return p
 
 
@@ -184,7 +220,8 @@ class CpgNetworkNode(Node):
             'ahead to the horizon promised by the last cpg_parameters set, then wait'))
         # -- run-time options ------------------------------------------------------------
         self.declare_parameter('publish_decimation', 1, _int_desc(
-            'publish joint_commands every n-th CPG step', 1, 1000))
+            'publish joint_commands every n-th CPG step (clock pacing; 1 in lockstep, read-only '
+            'there)', 1, 1000))
         self.declare_parameter('lockstep_trajectory', False, ParameterDescriptor(
             description='lockstep: publish each stretch as one joint_trajectory message '
             '(points with positions and velocities, interpolated by the simulator) instead '
@@ -203,6 +240,10 @@ class CpgNetworkNode(Node):
             'cost of delivering commands in bursts', 0.0, 0.1, read_only=True))
         self.declare_parameter('diagnostics_period_s', 1.0, _float_desc(
             'period of the /diagnostics status (wall clock) [s]', 0.05, 60.0))
+        self.declare_parameter('max_parameters_lead_s', 1.0, _float_desc(
+            'a cpg_parameters set stamped more than this ahead of the CPG\'s own time '
+            '(lockstep) or of the node clock (clock pacing) is refused (stamp_ahead) [s]',
+            0.01, 3600.0))
 
         network_file = self.get_parameter('network_file').value
         graph_name = self.get_parameter('graph').value
@@ -228,14 +269,15 @@ class CpgNetworkNode(Node):
         for j in self.graph.joints:
             self.declare_parameter(f'amplitude_deg.{j}', defaults[f'amplitude_deg.{j}'],
                                    _float_desc(f'oscillation amplitude rho of {j} [deg], > 0',
-                                               1e-3, 180.0))
+                                               *contract.AMPLITUDE.range_in_unit))
             self.declare_parameter(f'bias_deg.{j}', defaults[f'bias_deg.{j}'],
-                                   _float_desc(f'bias a of {j} [deg]', -180.0, 180.0))
+                                   _float_desc(f'bias a of {j} [deg]',
+                                               *contract.BIAS.range_in_unit))
         for i, j in self.graph.offset_keys:
             self.declare_parameter(
                 f'phase_offset_deg.{i}.{j}', defaults[f'phase_offset_deg.{i}.{j}'],
                 _float_desc(f'phase offset Delta_ij by which {i} leads {j} [deg] (Eq. 2)',
-                            -360.0, 360.0))
+                            *contract.OFFSET.range_in_unit))
         flat = {n: self.get_parameter(n).value for n in self._cpg_names}
         params = from_flat(flat, self.graph, CpgParameters.defaults(self.graph))
         self._h_ns = int(round(self.get_parameter('step_size_s').value * 1e9))
@@ -247,6 +289,8 @@ class CpgNetworkNode(Node):
         self.network = cfg.make_network(params, rng=rng)
         self._latest = params           # base for partial updates from either source
         self._pub_decim = self.get_parameter('publish_decimation').value
+        if pacing == 'lockstep' and self._pub_decim != 1:
+            raise ValueError(f'publish_decimation = {self._pub_decim}: {LOCKSTEP_DECIMATION}')
         self._state_decim = self.get_parameter('state_decimation').value
         self._wait_first = self.get_parameter('wait_for_parameters').value
         self._timeout_s = self.get_parameter('input_timeout_s').value
@@ -260,11 +304,25 @@ class CpgNetworkNode(Node):
         self._got_set = False
         self._wait_started = None       # wall time when the horizon was reached
         self._timed_out = False
+        self._no_reader = False         # lockstep: holding commands until a reader matches
         # -- counters for /diagnostics ------------------------------------------------
         self.stats = {'accepted_cpg_parameters': 0, 'rejected_cpg_parameters': 0,
                       'rejected_parameter_changes': 0, 'late_cpg_parameters': 0, 'waits': 0,
                       'timeouts': 0, 'skipped_steps': 0, 'clock_resets': 0,
-                      'published_commands': 0}
+                      'published_commands': 0, 'repeated_cpg_parameters': 0,
+                      'core_failures': 0, 'republished_commands': 0,
+                      'taken_cpg_parameters': 0}
+        self._period_msgs = []          # commands sent since the last set (lockstep)
+        self._last_msg = None           # the last accepted set, serialized (a repeat is ignored)
+        self._last_msg_obj = None
+        self.refusals = Refusals(('oversized', 'bad_names', 'out_of_range', 'not_integrable',
+                                  'stamp_backwards', 'stamp_ahead', 'clock_negative',
+                                  'clock_jump', 'clock_invalid'))
+        self._max_lead_ns = int(self.get_parameter('max_parameters_lead_s').value * 1e9)
+        self._newest_stamp_ns = None    # of the newest accepted set
+        self._core_failure = ''         # what the last failure of the core was
+        self._good_params = params      # in force at the last step that went well
+        self._make_network = functools.partial(cfg.make_network, rng=None)
         self._longest_wait_s = 0.0
         self._last_rejection = ''
         self._last_timeout = ''
@@ -283,8 +341,12 @@ class CpgNetworkNode(Node):
                               QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self.published_counts = count_publications(self)
-        self.create_subscription(CpgParametersMsg, PARAMETERS_TOPIC, self._on_cpg_parameters,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        # Raw: the serialized size is checked before the set is deserialized (a 15 MB
+        # message took 0.5-0.9 s to turn into Python lists before it could be refused).
+        self.create_subscription(CpgParametersMsg, PARAMETERS_TOPIC, self._on_raw_parameters,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+                                 raw=True)
+        guard_clock(self, self.refusals)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -311,6 +373,13 @@ class CpgNetworkNode(Node):
             elif p.name == 'input_timeout_s' and not (p.value > 0 and math.isfinite(p.value)):
                 return SetParametersResult(successful=False,
                                            reason='input_timeout_s must be a finite value > 0 s')
+            elif p.name == 'publish_decimation' and self.pacing == 'lockstep' \
+                    and p.value != self._pub_decim:
+                self.stats['rejected_parameter_changes'] += 1
+                return SetParametersResult(successful=False, reason=LOCKSTEP_DECIMATION)
+            elif p.name == 'max_parameters_lead_s' and not math.isfinite(p.value):
+                return SetParametersResult(successful=False,
+                                           reason='max_parameters_lead_s must be finite')
         if flat:
             try:
                 check_step_size(from_flat(flat, self.graph, self._latest), self.graph, self._h)
@@ -330,40 +399,99 @@ class CpgNetworkNode(Node):
                 self._wait_first = bool(p.value)
             elif p.name == 'input_timeout_s':
                 self._timeout_s = float(p.value)
+            elif p.name == 'max_parameters_lead_s':
+                self._max_lead_ns = int(p.value * 1e9)
         if flat:
             new = from_flat(flat, self.graph, self._latest)
+            try:
+                self.network.set_parameters(new)
+            except (ValueError, FloatingPointError, ArithmeticError) as exc:
+                self._core_failed(f'parameters {sorted(flat)} failed in the CPG: {exc}')
+                return
             self._latest = new
-            self.network.set_parameters(new)
             self.get_logger().info(f'parameters changed: {sorted(flat)}')
 
     # -- topic input -------------------------------------------------------------------
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str, text: str) -> None:
+        """Count a refused set by reason; /diagnostics summarizes at its period."""
         self.stats['rejected_cpg_parameters'] += 1
-        self._last_rejection = reason
-        self.get_logger().warning(f'{PARAMETERS_TOPIC} refused: {reason}',
+        self.refusals.refuse(reason, text)
+        self._last_rejection = text
+        self.get_logger().warning(f'{PARAMETERS_TOPIC} refused: {text}',
                                   throttle_duration_sec=1.0)
-        self.publish_diagnostics()
 
-    def _on_cpg_parameters(self, msg) -> None:
+    def _on_raw_parameters(self, raw: bytes) -> None:
+        self.stats['taken_cpg_parameters'] += 1
+        if len(raw) > contract.MAX_MESSAGE_BYTES:
+            self._reject('oversized', f'a serialized set of {len(raw)} bytes; at most '
+                         f'{contract.MAX_MESSAGE_BYTES} are accepted')
+            return
+        if raw == self._last_msg:
+            # The same set again (a controller re-sends its last one while the lockstep
+            # loop waits, in case it was lost): applied once only, as a second application
+            # would restart a synchronized ramp and change the flight. Waiting at its
+            # promise, the CPG sends that set's commands again (the same messages): the
+            # loop waits because something on the way was lost.
+            self.stats['repeated_cpg_parameters'] += 1
+            if self.pacing == 'lockstep' and self._wait_started is not None:
+                for pub, m in self._period_msgs:
+                    pub.publish(m)
+                self.stats['republished_commands'] += len(self._period_msgs)
+            return
         try:
-            period_s = float(msg.period_s)
-            if not (math.isfinite(period_s) and period_s >= 0.0):
-                raise ValueError(f'period_s = {msg.period_s!r}: must be finite and >= 0')
-            p = params_from_msg(msg, self._latest, self.graph)
-            check_step_size(p, self.graph, self._h)
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            msg = deserialize_message(raw, CpgParametersMsg)
         except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
-            self._reject(str(exc))
+            self._reject('oversized', f'not a CpgParameters message: {exc}')
+            return
+        self._on_cpg_parameters(msg, raw)
+
+    def _check_stamp(self, stamp_ns: int) -> None:
+        """The set's stamp against the CPG's own time (lockstep) or the node clock (clock
+        pacing), never against the last set; Refused if it is wrong."""
+        if self._newest_stamp_ns is not None and stamp_ns < self._newest_stamp_ns:
+            raise Refused('stamp_backwards', f'header.stamp {stamp_ns * 1e-9:.6f} s is before '
+                          f'the newest accepted set ({self._newest_stamp_ns * 1e-9:.6f} s)')
+        if self.pacing == 'lockstep' and self._t_ns is not None:
+            ref, what = self._t_ns, "the CPG's time"
+        else:
+            ref, what = self._clock_now_ns(), 'the node clock'
+            if ref <= 0:
+                return                  # no clock yet (use_sim_time): the first set starts
+        if stamp_ns > ref + self._max_lead_ns:
+            raise Refused('stamp_ahead', f'header.stamp {stamp_ns * 1e-9:.6f} s is more than '
+                          f'max_parameters_lead_s = {self._max_lead_ns * 1e-9:g} s ahead of '
+                          f'{what} ({ref * 1e-9:.6f} s)')
+
+    def _on_cpg_parameters(self, msg, raw=None) -> None:
+        if raw is None and msg == self._last_msg_obj:
+            self.stats['repeated_cpg_parameters'] += 1
+            return
+        try:
+            p = params_from_msg(msg, self._latest, self.graph)
+            try:
+                check_step_size(p, self.graph, self._h)
+            except ValueError as exc:
+                raise Refused('not_integrable', str(exc)) from None
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+            self._check_stamp(stamp_ns)
+        except Refused as exc:
+            self._reject(exc.reason, str(exc))
+            return
+        except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
+            self._reject('bad_names', str(exc))
             return
         self.stats['accepted_cpg_parameters'] += 1
+        self._last_msg = raw
+        self._last_msg_obj = msg
+        self._newest_stamp_ns = stamp_ns
         self._latest = p
         try:
-            self._accept(p, stamp_ns, int(round(period_s * 1e9)))
+            self._accept(p, stamp_ns, int(round(float(msg.period_s) * 1e9)))
         except Exception as exc:  # noqa: BLE001
-            self.get_logger().error(f'applying {PARAMETERS_TOPIC} failed: {exc}',
-                                    throttle_duration_sec=1.0)
+            self._core_failed(f'applying {PARAMETERS_TOPIC} failed: {exc}')
 
     def _accept(self, p, stamp_ns, period_ns):
+        self._period_msgs = []
         if self._wait_started is not None:
             waited = time.monotonic() - self._wait_started
             self._longest_wait_s = max(self._longest_wait_s, waited)
@@ -391,8 +519,22 @@ class CpgNetworkNode(Node):
         self._run_lockstep()
 
     # -- stepping ----------------------------------------------------------------------
+    def _core_failed(self, text: str) -> None:
+        """The core failed (a non-finite state or output): report it and go on from the
+        last good parameters, the network rebuilt on their synchronized cycle (the
+        commands jump once, as after a restart); a later good set applies as usual."""
+        self.stats['core_failures'] += 1
+        self._core_failure = text
+        self.get_logger().error(f'{text}; restarting the CPG on the last good parameters',
+                                throttle_duration_sec=1.0)
+        self._latest = self._good_params
+        self.network = self._make_network(self._good_params)
+
     def _emit_and_step(self) -> None:
         pos, vel = self.network.outputs()
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+            self._core_failed(f'CPG outputs not finite at t = {self._t_ns * 1e-9:.6f} s')
+            pos, vel = self.network.outputs()
         t_ns = self._t_ns
         if self._k % self._pub_decim == 0:
             msg = JointState()
@@ -401,10 +543,16 @@ class CpgNetworkNode(Node):
             msg.position = pos.tolist()
             msg.velocity = vel.tolist()
             self._pub_cmd.publish(msg)
+            if len(self._period_msgs) < LOCKSTEP_CHUNK_STEPS * 2:
+                self._period_msgs.append((self._pub_cmd, msg))
             self.stats['published_commands'] += 1
         if self._k % self._state_decim == 0:
             self._publish_state(t_ns, pos, vel)
-        self.network.step(self._h)
+        try:
+            self.network.step(self._h)
+            self._good_params = self.network.parameters
+        except (FloatingPointError, ValueError, ArithmeticError) as exc:
+            self._core_failed(f'CPG step at t = {t_ns * 1e-9:.6f} s failed: {exc}')
         self._t_ns = t_ns + self._h_ns
         self._k += 1
 
@@ -422,7 +570,15 @@ class CpgNetworkNode(Node):
             if self._k % self._state_decim == 0:
                 state = (self.network.state, self.network.parameters,
                          self.network.sync_errors(), self.network.offsets_in_force)
-            pos, vel = self.network.run(n, self._h)
+            try:
+                pos, vel = self.network.run(n, self._h)
+                if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+                    raise FloatingPointError('CPG outputs not finite')
+                self._good_params = self.network.parameters
+            except (FloatingPointError, ValueError, ArithmeticError) as exc:
+                # Not published; the stretch again from the last good parameters.
+                self._core_failed(f'CPG stretch at t = {t_ns * 1e-9:.6f} s failed: {exc}')
+                pos, vel = self.network.run(n, self._h)
             msg = JointTrajectory()
             msg.header.stamp = ns_to_stamp(t_ns)
             msg.joint_names = self._joint_names
@@ -437,6 +593,7 @@ class CpgNetworkNode(Node):
                 points.append(pt)
             msg.points = points
             self._pub_traj.publish(msg)
+            self._period_msgs.append((self._pub_traj, msg))
             self.stats['published_commands'] += 1
             if state is not None:
                 self._publish_state(t_ns, pos[0], vel[0], state)
@@ -495,6 +652,14 @@ class CpgNetworkNode(Node):
         watch timer continues a long run, so that the executor stays responsive)."""
         if self._t_ns is None or self._horizon_ns is None:
             return
+        out = self._pub_traj if self._trajectory else self._pub_cmd
+        if out.get_subscription_count() == 0:
+            # No reader of the commands yet (a simulator started after this node): they
+            # would be lost, and the simulator would wait for them for good. The watch
+            # timer tries again.
+            self._no_reader = True
+            return
+        self._no_reader = False
         limit = min(self._horizon_ns, self._t_ns + LOCKSTEP_CHUNK_STEPS * self._h_ns)
         if self._trajectory:
             self._run_stretch(limit)
@@ -573,18 +738,22 @@ class CpgNetworkNode(Node):
         st.name = 'cpg_network: inputs'
         st.hardware_id = self.get_fully_qualified_name()
         problems = []
-        if self.stats['rejected_cpg_parameters']:
-            problems.append(f"{self.stats['rejected_cpg_parameters']} {PARAMETERS_TOPIC} "
-                            f'refused (last: {self._last_rejection})')
+        if self.refusals.total:
+            problems.append(f'inputs: {self.refusals.summary()}')
+        if self._core_failure:
+            problems.append(f"core failures {self.stats['core_failures']} (last: "
+                            f'{self._core_failure})')
         if self._timed_out:
             problems.append(self._last_timeout)
         st.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
         st.message = '; '.join(problems) if problems else 'ok'
         values = {k: str(v) for k, v in self.stats.items()}
+        values.update(dict(self.refusals.key_values()))
         values.update({
             'pacing': self.pacing,
             'cpg_time_s': '' if self._t_ns is None else f'{self._t_ns * 1e-9:.6f}',
-            'waiting_for': PARAMETERS_TOPIC if self._wait_started is not None else '',
+            'waiting_for': PARAMETERS_TOPIC if self._wait_started is not None else
+            ('a joint_commands subscriber' if self._no_reader else ''),
             'waited_s': '' if self._wait_started is None
             else f'{time.monotonic() - self._wait_started:.3f}',
             'longest_wait_s': f'{self._longest_wait_s:.3f}',

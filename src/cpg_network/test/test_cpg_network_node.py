@@ -287,11 +287,12 @@ def test_synchronized_ramp_through_the_topic(harness_factory):
 
 
 def test_lockstep_long_promise_does_not_block_the_node(harness_factory):
-    """A set promising 1e6 s is run in chunks; the node keeps answering its inputs."""
+    """A set promising the longest period (1 s, 1000 steps) is run in chunks; the node keeps
+    answering its inputs."""
     h = harness_factory(pacing='lockstep', wait_for_parameters=True)
     h.wait_matched()
     p0 = h.node.network.parameters
-    h.pub.publish(message_from(p0, 0, 1e6))
+    h.pub.publish(message_from(p0, 0, 1.0))
     assert h.spin(3.0, lambda: len(h.cmds) > 10)
     bad = message_from(p0)
     bad.sigma = float('nan')

@@ -82,7 +82,8 @@ def series(cmds, t_from):
 
 
 def test_installed_node_locks_and_obeys_set_parameters():
-    proc = Process(123, '--params-file', str(PARAMS))
+    proc = Process(123, '--params-file', str(PARAMS), '-p', 'pacing:=clock',
+                   '-p', 'wait_for_parameters:=false')
     try:
         assert proc.spin(10.0, lambda: len(proc.cmds) > 0), 'no joint_commands'
         assert list(proc.cmds[0].name) == list(JOINTS_ONE_SEGMENT)
