@@ -40,7 +40,7 @@ def readme_spec(name: str) -> NodeSpec:
                         params_files=[str(cfg / 'cpg_network.yaml')])
     return NodeSpec('cpg_controller', 'flight_controller_node', name=name,
                     set_node_name=False, params_files=[str(cfg / 'flight_controller.yaml')],
-                    parameters={'scenario_file': scenario})
+                    parameters={'scenario_file': scenario, 'use_sim_time': True})
 
 
 def odom_row(msg: Odometry) -> tuple:

@@ -34,8 +34,8 @@ ODOM = EdgeContract(
      VELOCITY, RATE,
      text_rule('header.stamp', 'not before the last tick answered (the same stamp again: '
                'the loop waits, the last set is re-sent); at most max_odom_lead_s (1 s) '
-               "ahead of the controller's own time (the last tick answered; before the "
-               'first, the node clock under use_sim_time)', IGNORED,
+               "ahead of the controller's own time (under use_sim_time the node clock, "
+               'else the last tick answered; the first odometry sets it)', IGNORED,
                'stamp_backwards / stamp_ahead')),
     note='A setting changed through SetParameters is checked against every later event of '
          'the scenario: a value a scheduled event would make invalid is refused now, with '

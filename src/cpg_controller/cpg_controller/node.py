@@ -265,16 +265,17 @@ class FlightControllerNode(Node):
         self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _reference_s(self):
-        """The controller's own time for the lead of an odometry stamp: the last tick it
-        answered; before the first, the node clock if it follows /clock and has started;
-        else None (the first odometry sets it)."""
-        if self._last_params is not None:
-            return self._tick_t
+        """The controller's own time for the lead of an odometry stamp: the node clock
+        where it follows /clock (use_sim_time) and has started, so that a controller that
+        missed odometry for a while (a stall in realtime pacing) is not locked out; else
+        the last tick it answered; before the first, None (the first odometry sets it)."""
         clock = self.get_clock()
         if getattr(clock, 'ros_time_is_active', False):
             now = clock.now().nanoseconds
             if now > 0:
-                return now * 1e-9
+                return max(now * 1e-9, self._tick_t)
+        if self._last_params is not None:
+            return self._tick_t
         return None
 
     def _check_odometry(self, msg: Odometry):
