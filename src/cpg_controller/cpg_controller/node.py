@@ -24,6 +24,7 @@ import rclpy
 from cpg_interfaces.msg import CpgParameters
 from cpg_node_common.clock_guard import guard_clock
 from cpg_node_common.contract import Refusals
+from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
@@ -96,8 +97,8 @@ class FlightControllerNode(Node):
         # Raw: the size is checked before the message is deserialized.
         self.create_subscription(Odometry, 'odom', self._on_raw_odom, 100, raw=True)
         guard_clock(self, self.refusals)
-        self.add_on_set_parameters_callback(self._validate)
-        self.add_post_set_parameters_callback(self._apply)
+        self.add_on_set_parameters_callback(guard_on_set(self._validate))
+        self.add_post_set_parameters_callback(guard_post_set(self, self._apply))
         # On the wall clock: a report also while simulated time stands still.
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))

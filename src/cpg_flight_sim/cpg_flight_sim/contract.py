@@ -10,7 +10,7 @@ from cpg_node_common.contract import EdgeContract, numeric, text_rule
 MAX_MESSAGE_BYTES = 8192     # a command of 8 joints is about 350 bytes
 MAX_JOINTS = 8
 MAX_TEXT = 256
-MAX_JOINT_RATE_RAD_S = 1.0e4  # 10 Hz x 180 deg of stroke is ~60 rad/s at its peak
+MAX_JOINT_RATE_RAD_S = 1.0e3  # 10 Hz x 180 deg of stroke is 200 rad/s at its peak
 MAX_TRAJECTORY_POINTS = 10000
 MAX_TRAJECTORY_S = 1.0       # the longest promise of a set (cpg_parameters period_s)
 MAX_TRAJECTORY_BYTES = 4 * 2 ** 20

@@ -78,6 +78,7 @@ import time
 from typing import Optional
 
 from builtin_interfaces.msg import Time as TimeMsg
+from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, WrenchStamped
@@ -266,8 +267,8 @@ class FlightSimNode(Node):
         # (2 ms measured 2.9 ms, docs/faults.md); lockstep only reports waits on it.
         self._tick_s = REALTIME_TICK_S if self.pacing == 'realtime' else 0.002
         self._tick_timer = self.create_timer(self._tick_s, self._on_tick, clock=self._wall)
-        self.add_on_set_parameters_callback(self._on_set)
-        self.add_post_set_parameters_callback(self._on_post_set)
+        self.add_on_set_parameters_callback(guard_on_set(self._on_set))
+        self.add_post_set_parameters_callback(guard_post_set(self, self._on_post_set))
         self.get_logger().info(
             f'flight_sim ready: pacing {self.pacing}, step {self._h_ns * 1e-9:g} s, '
             f'{self._sim.config.vehicle.wing.n_elements} elements per wing, '
@@ -396,8 +397,8 @@ class FlightSimNode(Node):
             rate = float(vals[f'{s}_rate_hz'])
             if rate == 0.0:
                 continue
-            n = 1.0 / (rate * h)
-            if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6:
+            n = 1.0 / (rate * h) if rate * h > 0.0 else math.inf
+            if not math.isfinite(n) or n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6:
                 return (f'{s}_rate_hz = {rate:g}: the step rate {1 / h:g} Hz must be a whole '
                         f'multiple of it (accepted: {1 / h:g} / n Hz, or 0 = off)')
         if vals['pacing'] not in ('lockstep', 'realtime'):

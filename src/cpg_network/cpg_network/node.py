@@ -62,6 +62,7 @@ from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
 from cpg_interfaces.msg import CpgState
 from cpg_node_common.clock_guard import guard_clock
 from cpg_node_common.contract import check_size, check_text, Refusals, Refused
+from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -347,8 +348,8 @@ class CpgNetworkNode(Node):
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
                                  raw=True)
         guard_clock(self, self.refusals)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.add_on_set_parameters_callback(guard_on_set(self._validate_parameters))
+        self.add_post_set_parameters_callback(guard_post_set(self, self._apply_parameters))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         timer_period = self.get_parameter('clock_timer_period_s').value or \
             self._h * self._pub_decim
