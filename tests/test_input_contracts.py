@@ -1,5 +1,5 @@
 """Issue 21's cases, one message or parameter at a time, against the three nodes in
-process (a fresh rclpy Context per test, ROS_DOMAIN_IDs 204-214): each refused with its
+process (a fresh rclpy Context per test, ROS_DOMAIN_IDs 204-213, 217): each refused with its
 reason counted, the node alive, its outputs finite, a later good input taken as usual.
 
 Case 4 (a chain of commands each within the lead of the one before) is also tested at
@@ -356,3 +356,13 @@ def test_case8_oversized_messages_are_refused_before_work_and_reports_are_period
     assert s.spin(2.0, lambda: diags and 'unknown_name 2000' in diags[-1].status[0].message)
     print(f'2000 refusals in {elapsed:.2f} s: {len(diags) - n0} /diagnostics messages; '
           f'last: {st.message if st else ""}')
+
+
+def test_a_parameter_whose_check_would_raise_is_refused_with_the_reason(stack):
+    """A denormal publish rate made the simulator's check divide by zero inside the
+    SetParameters service (found by the fuzz suite): now a refusal with the reason."""
+    s = stack(217, FlightSimNode, pacing='lockstep')
+    for name, value in (('odom_rate_hz', 5e-324), ('wrench_rate_hz', 1e-310)):
+        r = s.node.set_parameters([Parameter(name, value=value)])[0]
+        assert not r.successful and r.reason, (name, r.reason)
+        assert s.node.get_parameter(name).value == 100.0
