@@ -286,7 +286,7 @@ class Flight:
         def check(raw):
             # The fuzzer hears its own messages too: those are not the nodes' outputs.
             msg = deserialize_message(raw, mtype)
-            if _finite(msg) or repr(msg) in self.sent_bytes.get(topic, ()):
+            if _finite(msg) or _key(msg) in self.sent_bytes.get(topic, ()):
                 return
             else:
                 self.nonfinite.append((topic, msg))
@@ -309,11 +309,9 @@ class Flight:
     def send(self, topic, msg):
         self.sent[topic] += 1
         self.inputs += 1
-        if not (isinstance(msg, JointState) and len(msg.position) > 1000):
-            # every message sent (the fuzzer may take its own ones late); the 16-MB one is
-            # all zeros: finite
-            self.sent_bytes[topic].add(repr(deserialize_message(serialize_message(msg),
-                                                                type(msg))))
+        # every message sent (the fuzzer may take its own ones late)
+        self.sent_bytes[topic].add(_key(deserialize_message(serialize_message(msg),
+                                                            type(msg))))
         self.pubs[topic].publish(msg)
         self.pending += 1
 
@@ -368,6 +366,17 @@ class Flight:
         for n in (self.sim, self.cpg, self.ctl, self.fuzzer):
             n.destroy_node()
         rclpy.try_shutdown(context=self.ctx)
+
+
+def _key(msg):
+    """What tells a message the fuzzer sent from the nodes' outputs: its repr, or for a
+    message with thousands of entries its stamp and sizes (a repr of 2 million floats
+    costs seconds)."""
+    if isinstance(msg, JointState) and max(len(msg.name), len(msg.position),
+                                           len(msg.velocity)) > 1000:
+        return ('big', msg.header.stamp.sec, msg.header.stamp.nanosec, len(msg.name),
+                len(msg.position), len(msg.velocity))
+    return repr(msg)
 
 
 def _short(msg) -> str:
