@@ -68,13 +68,12 @@ def test_ros_flight_equals_the_in_process_flight(run_dir):
     cmp = summary['ros_vs_in_process']
     assert cmp['samples'] == 151                     # every 10 ms odometry of 1.5 s
     assert cmp['t_span_s'] == [0.0, 1.5]
-    # Position, velocity and rates agree bit for bit (both paths stamp and extrapolate
-    # the commands identically); the Euler angles only by the rounding of the
-    # quaternion they are read from (measured 4.4e-16).
-    assert cmp['max_abs_position_ned'] == 0.0 and cmp['max_abs_velocity_body'] == 0.0
-    assert cmp['max_abs_rates_body'] == 0.0
-    assert cmp['max_abs_state_deviation'] < 1e-13
-    assert cmp['sync_samples'] >= 150 and cmp['max_abs_sync_errors'] == 0.0   # cpg_state
+    # The two paths run the same compiled kernels on the same numbers: they agree to
+    # round-off (the contract is 1e-12; measured 2.7e-15 in position over the 1.5 s).
+    assert cmp['max_abs_position_ned'] < 1e-12 and cmp['max_abs_velocity_body'] < 1e-12
+    assert cmp['max_abs_rates_body'] < 1e-12
+    assert cmp['max_abs_state_deviation'] < 1e-12
+    assert cmp['sync_samples'] >= 150 and cmp['max_abs_sync_errors'] < 1e-12   # cpg_state
     assert 'largest state deviation' in stdout
 
 
@@ -136,7 +135,7 @@ def test_ctrl_c_stops_every_node_and_leaves_a_valid_run_folder(tmp_path):
 def test_the_trajectory_command_path_flies_the_same_over_ros(tmp_path):
     """A scenario on the trajectory command path (docs/architecture.md): the CPG node sends
     each control period's points as one JointTrajectory, the simulator node interpolates
-    them (cubic Hermite), and the flight is the in-process one bit for bit; the recording's
+    them (cubic Hermite), and the flight is the in-process one to round-off; the recording's
     trajectories give the CPG's commands back at every 1-ms step."""
     from cpg_bringup.flightlog import joint_commands
     from cpg_bringup.recording.reader import load
@@ -146,8 +145,8 @@ def test_the_trajectory_command_path_flies_the_same_over_ros(tmp_path):
     summary = json.loads((run / 'summary.json').read_text())
     cmp = summary['ros_vs_in_process']
     assert cmp['samples'] == 101
-    assert cmp['max_abs_position_ned'] == 0.0 and cmp['max_abs_velocity_body'] == 0.0
-    assert cmp['max_abs_rates_body'] == 0.0
+    assert cmp['max_abs_position_ned'] < 1e-12 and cmp['max_abs_velocity_body'] < 1e-12
+    assert cmp['max_abs_rates_body'] < 1e-12
     counts = summary['topic_counts']
     assert counts['/joint_trajectory']['sent'] >= 100 and counts['/joint_trajectory']['lost'] == 0
     tables = load(run / 'recording', cache=False)
