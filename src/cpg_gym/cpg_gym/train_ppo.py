@@ -137,6 +137,9 @@ def main(argv=None) -> int:
 
 
 def plot(rows, baselines, path) -> None:
+    """The learning curve: evaluation return against steps (wall time on top).
+
+    Again from a run's files: plot(rows of learning_curve.csv, summary['baselines'], png)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -148,6 +151,8 @@ def plot(rows, baselines, path) -> None:
     top = ax.secondary_xaxis('top', functions=(
         lambda s: np.interp(s, steps, [r['wall_s'] / 60 for r in rows]),
         lambda m: np.interp(m, [r['wall_s'] / 60 for r in rows], steps)))
+    last_min = rows[-1]['wall_s'] / 60
+    top.set_xticks([m for m in range(0, int(last_min) + 1, 5)])
     top.set_xlabel('wall time [min]')
     ax.set_xlabel('environment steps')
     ax.set_ylabel('mean return (fixed seeds)')
