@@ -129,8 +129,8 @@ def runs(tmp_path_factory):
     config = tmp / 'config'
     shutil.copytree(ROOT / 'config', config)
     (config / 'scenarios' / 'view_check.yaml').write_text(SCENARIO)
-    live = _run(tmp, config, 'live', 193, live_port=_free_port())
-    plain = _run(tmp, config, 'plain', 194)
+    live = _run(tmp, config, 'live', 203, live_port=_free_port())
+    plain = _run(tmp, config, 'plain', 204)
     return {'live': live, 'plain': plain}
 
 

@@ -5,7 +5,7 @@ import time
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-DOMAIN_ID = 195
+DOMAIN_ID = 205
 
 import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-DOMAIN_ID = 191
+DOMAIN_ID = 201
 
 import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseArray, WrenchStamped  # noqa: E402

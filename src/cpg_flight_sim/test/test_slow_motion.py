@@ -6,7 +6,7 @@ import time
 import numpy as np
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-DOMAIN_ID = 192
+DOMAIN_ID = 202
 
 import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
