@@ -248,7 +248,7 @@ def test_the_view_does_not_slow_or_change_the_lockstep_flight(runs):
           'received by the client)')
     # Loose: a view that held the flight back (back-pressure) would stall it outright; its
     # CPU share (and this client's, in this process) on a loaded 2-core machine took the
-    # factor to 0.48-1.3 of the one without it in these runs (docs/visualization.md).
+    # factor to 0.48-1.1 of the one without it in these runs (docs/visualization.md).
     assert rtf_live > 0.2 * rtf_plain
     # Lockstep stays deterministic with the view: the same flight, number for number.
     assert live['flight'] == plain['flight']
