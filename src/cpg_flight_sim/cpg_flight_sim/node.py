@@ -662,20 +662,8 @@ class FlightSimNode(Node):
             cmd, reason, detail = None, 'oversized', f'{len(raw)} bytes'
         else:
             cmd, reason, detail = self._check_joint_state(raw)
-        if not self._writer_ok(info, reason is None):
+        if not self._take_checked(cmd, reason, detail, info):
             return None
-        if reason == 'stamp_backwards' and self._is_repeat(self._last_checked):
-            # A command taken before, sent again (the CPG re-sends a set's commands when
-            # the loop waits): not a refusal, counted as a repeat.
-            self._counts['repeated'] += 1
-            return None
-        if reason is not None:
-            self._refuse(reason, detail)
-            return None
-        self._remember(cmd)
-        nc = int(np.count_nonzero(cmd.pos != cmd.raw_pos))
-        if nc:
-            self._counts['clamped_angles'] += nc
         own = self._own_time_ns(cmd.stamp_ns)
         if cmd.stamp_ns <= own + self._ahead_tolerance_ns():
             # A command ahead of the node's time by more than a step of the CPG's promise
@@ -683,6 +671,25 @@ class FlightSimNode(Node):
             self._last_stamp_ns = cmd.stamp_ns if self._last_stamp_ns is None else max(
                 self._last_stamp_ns, cmd.stamp_ns)
         return cmd
+
+    def _take_checked(self, item, reason, detail, info) -> bool:
+        """What a checked command or stretch goes through, both kinds alike: its writer,
+        a repeat (taken before and sent again: the CPG re-sends a set's commands when the
+        loop waits; counted as a repeat, not a refusal), a refusal counted by reason; an
+        accepted one is remembered and its clamped angles counted. True if accepted."""
+        if not self._writer_ok(info, reason is None):
+            return False
+        if reason == 'stamp_backwards' and self._is_repeat(self._last_checked):
+            self._counts['repeated'] += 1
+            return False
+        if reason is not None:
+            self._refuse(reason, detail)
+            return False
+        self._remember(item)
+        nc = int(np.count_nonzero(item.pos != item.raw_pos))
+        if nc:
+            self._counts['clamped_angles'] += nc
+        return True
 
     _REMEMBER = 4096      # accepted commands remembered, to tell a repeat from a refusal
 
@@ -754,19 +761,7 @@ class FlightSimNode(Node):
             traj, reason, detail = None, 'trajectory_not_lockstep', 'hardware gets joint_commands'
         else:
             traj, reason, detail = self._check_joint_trajectory(raw)
-        if not self._writer_ok(info, reason is None):
-            return None
-        if reason == 'stamp_backwards' and self._is_repeat(self._last_checked):
-            self._counts['repeated'] += 1
-            return None
-        if reason is not None:
-            self._refuse(reason, detail)
-            return None
-        self._remember(traj)
-        nc = int(np.count_nonzero(traj.pos != traj.raw_pos))
-        if nc:
-            self._counts['clamped_angles'] += nc
-        return traj
+        return traj if self._take_checked(traj, reason, detail, info) else None
 
     def _names_reason(self, names):
         """(joint indices, None) or (None, reason) for a message's joint names."""
