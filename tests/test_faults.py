@@ -291,6 +291,7 @@ KINDS = {'nan': 'non_finite', 'inf': 'non_finite', 'short_position': 'length_mis
          'backwards': 'stamp_backwards', 'far_ahead': 'stamp_ahead'}
 FLIGHT_S = 1.5
 FLOOD_FROM_S = 0.2
+FLOOD_PACING = 0.5
 # Wall-clock timeouts long enough that a loaded machine cannot trip them: a flight then
 # stays deterministic however slow it gets (the CPG's default 1 s free-run would not).
 PATIENT = {'input_timeout_s': 60.0}
@@ -305,6 +306,11 @@ def fly(tmp_path, domain, rate_multiple: float, patient: bool = True,
     the default in lockstep, they are refused as another writer's)."""
     timeouts = dict(PATIENT) if patient else {}
     sim = dict(timeouts, single_writer=single_writer)
+    if rate_multiple > 0:
+        # Paced: a free-running flight on a fast machine sends more commands per second
+        # than one Python publisher can multiply; at most FLOOD_PACING simulated s per wall
+        # s keeps the flood at its multiple anywhere. Lockstep results do not depend on it.
+        sim['lockstep_real_time_factor'] = FLOOD_PACING
     with Launcher(tmp_path / f'run{domain}', env=fh.env_for(domain)) as launcher:
         probe = fh.Probe(domain)
         try:
@@ -435,7 +441,9 @@ def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
     # With single_writer (the lockstep default) they are all another writer's.
     taken = int(kv['rejected_total'])
     assert 0.5 * total < taken <= total
-    assert int(kv['accepted']) == int(kv['steps'])
+    # The flight goes on while the status is read: the command for the step in hand may
+    # be accepted already.
+    assert int(kv['steps']) <= int(kv['accepted']) <= int(kv['steps']) + 1
     assert int(kv['other_writer']) == taken
     assert kv['second_writer'] == 'True' and '/fault_probe' in kv['writer_names']
     assert kv['terminal_event'] == ''
@@ -478,7 +486,10 @@ INVALID = {
         (P('frequency_hz', value=math.nan), ''),
         (P('k_theta', value=math.inf), ''),
         (P('mode', value='hover'), 'mode'),
-        (P('frequency_max_hz', value=5.0), "scenario's event at t = 1.5 s"),
+        # Below the frequency in force (after the scenario's event at t = 1.5 s) or in
+        # force later (before it): refused either way, by whichever check sees it.
+        (P('frequency_max_hz', value=5.0), ("scenario's event at t = 1.5 s",
+                                             'must lie in [frequency_min_hz')),
         (P('period_s', value=0.02), 'read-only'),
         (P('scenario_file', value='/tmp/other.yaml'), 'read-only'),
         (P('amp_flap_deg', value=100.0), 'range'),
@@ -516,7 +527,9 @@ def test_invalid_parameters_are_refused_with_a_reason_and_change_nothing(tmp_pat
                 for (p, expected), res in zip(cases, results):
                     print(f'{node}.{p.name} = {p.value!r}: successful={res.successful} '
                           f'reason={res.reason!r}')
-                    if res.successful or not res.reason or expected not in res.reason:
+                    options = (expected,) if isinstance(expected, str) else expected
+                    if res.successful or not res.reason or not any(
+                            e in res.reason for e in options):
                         failures.append((node, p.name, p.value, res.successful, res.reason))
                 after = probe.get_parameters(node, names)
                 for n in names:
