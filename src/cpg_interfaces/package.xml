@@ -3,7 +3,7 @@
 <package format="3">
   <name>cpg_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages of the CPG flapping-flight stack: CpgParameters and CpgState.</description>
+  <description>Messages of the CPG flapping-flight stack: CpgParameters, CpgState and FlightSetpoint.</description>
   <maintainer email="maintainers@cpg-flight.dev">CPG flapping-flight maintainers</maintainer>
   <license>Apache-2.0</license>
 

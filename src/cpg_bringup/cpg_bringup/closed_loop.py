@@ -157,6 +157,13 @@ class ClosedLoop:
         self.tick = 0
         self.last_command: CpgCommand | None = None
         self.event = None
+        # The right flap's phase as cpg_state reports it at the last tick (t, rad): what
+        # the controller node has from the CPG when it computes the next command.
+        self._flap = self.cpg.joint_names.index('right_flap')
+        self.flap_sample = None
+        # > 0: the simulator state every trace_every steps of the last tick (last_trace).
+        self.trace_every = 0
+        self.last_trace = None
 
     # -- schedule --------------------------------------------------------------------
     def _settings_at(self, t: float) -> ControllerSettings:
@@ -176,9 +183,11 @@ class ClosedLoop:
         o = self.options
         t = self.t
         self.controller.set_settings(self._settings_at(t))
-        command = self.controller.update(self.vehicle_state())
+        command = self.controller.update(self.vehicle_state(), flap_phase=self.flap_sample)
         self.last_command = command
         self.cpg.set_parameters(command_to_cpg_parameters(command, self._cpg_base))
+        x = self.cpg.state[self._flap]
+        self.flap_sample = (t, math.atan2(x[1], x[0]))
         # The synchronization errors as the CPG node publishes them (cpg_state): the state
         # at the tick, with the parameters that take effect there.
         self.sync_at_tick = (self.cpg.t, self.cpg.sync_errors())
@@ -192,11 +201,15 @@ class ClosedLoop:
         k0 = self.tick * n * self._sim_per_cpg
         cmd_t = (k0 + np.arange(n + 1) * self._sim_per_cpg) * self.sim.h
         if o.command_interpolation == 'hermite':
-            _, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg,
-                                             interpolation='hermite')
+            trace, event = self.sim.run_schedule(cmd_t, pos, vel, n * self._sim_per_cpg,
+                                                 record_every=self.trace_every,
+                                                 interpolation='hermite')
         else:
-            _, event = self.sim.run_schedule(cmd_t[:n], pos[:n], vel[:n],
-                                             n * self._sim_per_cpg)
+            trace, event = self.sim.run_schedule(cmd_t[:n], pos[:n], vel[:n],
+                                                 n * self._sim_per_cpg,
+                                                 record_every=self.trace_every)
+        if self.trace_every:
+            self.last_trace = trace
         self.tick += 1
         if event is not None:
             self.event = event

@@ -132,6 +132,18 @@ BEAT_STATES = 8      # u, v, w, roll, pitch, p, q, r at the section
 BEAT_INPUTS = 4
 BEAT_STATE_NAMES = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
 BEAT_INPUT_NAMES = ('delta0', 'asym', 'lead_lag_diff', 'lead_lag_phase_diff')
+# The setpoint tracker's channels: the four above and the flap amplitude (both wings).
+BEAT_CHANNELS = 5
+BEAT_CHANNEL_NAMES = BEAT_INPUT_NAMES + ('flap_amplitude',)
+# Design settings the envelope's orbits were computed with: under setpoint control the
+# controller flies these (faded in over the handover), whatever the flight's own.
+DESIGN_FIELDS = ('frequency_hz', 'amp_flap', 'amp_pitch', 'amp_lead_lag', 'bias_flap',
+                 'bias_pitch', 'bias_lead_lag', 'delta_nominal', 'delta0', 'coupling_gain',
+                 'convergence_rate', 'synchronized_ramp_s', 'split_cycle_delta_rad_s',
+                 'beat_input_limit', 'beat_rate_limit', 'lead_lag_diff_limit')
+# Per-tick laws the tracker replaces (their gains fade to 0 over the handover).
+PER_TICK_GAINS = ('k_theta', 'k_q', 'k_r', 'k_phi', 'k_phi_i', 'k_p', 'k_asym_phi',
+                  'k_asym_p', 'asym_delta')
 
 
 def wrap_angle(x: float) -> float:
@@ -210,6 +222,19 @@ class ControllerSettings:
     beat_section_phase: float = 0.0    # flap phase estimate at the section [rad]
     beat_rate_limit: float = 0.0       # largest change of a correction per beat [rad]; 0: none
     beat_input_limit: float = _deg(10.0)  # largest |c - c*| [rad]
+    # Setpoint control (beyond the paper, docs/commanded_flight.md): the per-beat law with
+    # references and gains scheduled on the envelope (cpg_controller.envelope).
+    setpoint_control: bool = False
+    setpoint_airspeed: float = 5.8     # [m/s]
+    setpoint_climb_rate: float = 0.0   # [m/s], up positive
+    setpoint_turn_rate: float = 0.0    # heading rate [rad/s], ENU: positive = left turn
+    setpoint_airspeed_accel: float = 1.0   # reference filter: largest d(airspeed)/dt [m/s^2]
+    setpoint_climb_accel: float = 1.0      # ... d(climb rate)/dt [m/s^2]
+    setpoint_turn_accel: float = _deg(120.0)  # ... d(turn rate)/dt [rad/s^2]
+    setpoint_integral_gain: float = 1.0    # integral action on the tracked quantities [1/s]
+    setpoint_integral_limit: float = 0.5   # largest |integral| as a fraction of the range
+    setpoint_capture_s: float = 3.0    # flapping at full amplitude this long before the handover
+    setpoint_handover_s: float = 0.55  # per-tick laws out, design settings in, over this
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -255,9 +280,14 @@ class ControllerSettings:
             raise ValueError(f'synchronized_ramp_s = {self.synchronized_ramp_s}: accepted 0 '
                              '(Eq. 2) to 10 s')
         for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
-                     'beat_rate_limit', 'beat_input_limit'):
+                     'beat_rate_limit', 'beat_input_limit', 'setpoint_integral_gain',
+                     'setpoint_integral_limit', 'setpoint_capture_s'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
+        for name in ('setpoint_airspeed_accel', 'setpoint_climb_accel', 'setpoint_turn_accel',
+                     'setpoint_handover_s'):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name} = {getattr(self, name)}: must be > 0')
         if self.lead_lag_diff_limit >= self.amp_lead_lag:
             # rho_3 - dr must stay > 0 (the Hopf radius of Eq. 1 is positive).
             raise ValueError(
@@ -288,6 +318,7 @@ ANGLE_FIELDS = frozenset({
     'delta_nominal', 'delta0', 'theta_ref', 'delta32_limit', 'asym_delta', 'roll_ref',
     'lead_lag_diff_limit', 'glide_theta_ref', 'glide_gamma_ref', 'glide_alpha_w_ref',
     'glide_bias_limit', 'beat_section_phase', 'beat_rate_limit', 'beat_input_limit',
+    'setpoint_turn_rate', 'setpoint_turn_accel',
 })
 
 
@@ -364,9 +395,14 @@ class ControllerState:
     cpg_phase: float = 0.0
     mean_potential: float = 0.0        # mean phase potential of the last command's offsets
     beat_elapsed: float | None = None  # CPG phase since the last section [rad]
-    beat_start: np.ndarray = field(default_factory=lambda: np.zeros(BEAT_INPUTS))
-    beat_target: np.ndarray = field(default_factory=lambda: np.zeros(BEAT_INPUTS))
+    beat_start: np.ndarray = field(default_factory=lambda: np.zeros(BEAT_CHANNELS))
+    beat_target: np.ndarray = field(default_factory=lambda: np.zeros(BEAT_CHANNELS))
     beats: int = 0                     # sections passed
+    # Setpoint control: time flapping at full amplitude, the handover weight (0: the
+    # settings' own laws, 1: the envelope's design and the tracker alone), the tracker.
+    full_amplitude_s: float = 0.0
+    handover: float = 0.0
+    tracker: object = None
 
 
 class FlightController:
@@ -377,11 +413,16 @@ class FlightController:
         period_s: the control period T_c [s].
     """
 
-    def __init__(self, settings: ControllerSettings | None = None, period_s: float = 0.01):
+    def __init__(self, settings: ControllerSettings | None = None, period_s: float = 0.01,
+                 envelope=None):
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f'period_s = {period_s}: must be a positive number of seconds')
         self.settings = settings or ControllerSettings()
         self.period_s = float(period_s)
+        # The flight envelope (cpg_controller.envelope.Envelope) setpoint control flies on;
+        # None: the committed one, loaded when setpoint control first engages.
+        self.envelope = envelope
+        self._blend_cache = (None, None, None)
         gliding = self.settings.mode != 'flapping'
         self.state = ControllerState(sigma=-1.0 if gliding else 1.0,
                                      glide_weight=1.0 if gliding else 0.0)
@@ -401,8 +442,13 @@ class FlightController:
         """Replace the settings; integrators and ramps keep their state (no jump)."""
         self.settings = settings
 
-    def update(self, vs: VehicleState) -> CpgCommand:
-        """One control step at time vs.t. A non-finite state keeps the last command."""
+    def update(self, vs: VehicleState, flap_phase: tuple | None = None) -> CpgCommand:
+        """One control step at time vs.t. A non-finite state keeps the last command.
+
+        flap_phase: (t_s, phase_rad), the right flap oscillator's phase as the CPG reported
+        it at t_s <= vs.t (cpg_state); setpoint control places its wingbeat section by it
+        (extrapolated at the last commanded frequency). None: the estimate from the
+        controller's own commands (module doc)."""
         if not vs.is_finite():
             if self.last_command is None:
                 raise ValueError('the first vehicle state is not finite: cannot start')
@@ -413,6 +459,8 @@ class FlightController:
         target_sigma = 1.0 if s.mode == 'flapping' else -1.0
         step = 2.0 * dt / s.transition_s
         st.sigma = float(np.clip(target_sigma, st.sigma - step, st.sigma + step))
+        last_frequency = st.frequency_hz
+        s = self._handover(s, dt)
 
         phi, theta, _ = vs.euler_rad
         p, q, r = vs.rates_frd_rad_s
@@ -428,7 +476,8 @@ class FlightController:
             frequency = float(np.clip(frequency, s.frequency_min_hz, s.frequency_max_hz))
         st.frequency_hz = frequency
 
-        corr = self._beat_corrections(vs, 2.0 * math.pi * frequency * dt)
+        corr = self._beat_corrections(vs, 2.0 * math.pi * frequency * dt, s,
+                                      self._measured_phase(vs.t, flap_phase, last_frequency))
 
         # Eq. 19 (+ pitch-rate term): lead-lag/pitch phase difference.
         delta32 = s.delta0 + corr[0] + float(np.clip(
@@ -474,8 +523,9 @@ class FlightController:
                     st.pitch_integral + s.glide_ki_pitch * (s.glide_alpha_w_ref - alpha_w) * dt,
                     -lim, lim))
             biases['pitch'] += wg * st.pitch_integral
+        amp_flap = s.amp_flap + corr[4]
         amplitudes = {
-            'right_flap': s.amp_flap, 'left_flap': s.amp_flap,
+            'right_flap': amp_flap, 'left_flap': amp_flap,
             'right_pitch': s.amp_pitch, 'left_pitch': s.amp_pitch,
             'right_lead_lag': s.amp_lead_lag + d_ll, 'left_lead_lag': s.amp_lead_lag - d_ll,
         }
@@ -506,37 +556,105 @@ class FlightController:
 
     def _beat_target(self, vs: VehicleState, last: np.ndarray) -> np.ndarray:
         """c_n = c* - K [y_n - y*, c_{n-1} - c*], limited in change per beat and in distance
-        from c*."""
+        from c* (the `beat_*` settings' four channels; the fifth stays 0)."""
         s = self.settings
         ref = np.asarray(s.beat_input_ref)
         y = np.concatenate([vs.velocity_frd_m_s, vs.euler_rad[:2], vs.rates_frd_rad_s])
-        xi = np.concatenate([y - np.asarray(s.beat_state_ref), last - ref])
+        xi = np.concatenate([y - np.asarray(s.beat_state_ref), last[:BEAT_INPUTS] - ref])
         k = np.asarray(s.beat_gain).reshape(BEAT_INPUTS, BEAT_STATES + BEAT_INPUTS)
         target = ref - k @ xi
         if s.beat_rate_limit > 0.0:
-            target = last + np.clip(target - last, -s.beat_rate_limit, s.beat_rate_limit)
-        return ref + np.clip(target - ref, -s.beat_input_limit, s.beat_input_limit)
+            target = last[:BEAT_INPUTS] + np.clip(target - last[:BEAT_INPUTS],
+                                                  -s.beat_rate_limit, s.beat_rate_limit)
+        out = np.zeros(BEAT_CHANNELS)
+        out[:BEAT_INPUTS] = ref + np.clip(target - ref, -s.beat_input_limit, s.beat_input_limit)
+        return out
 
-    def _beat_corrections(self, vs: VehicleState, phase_step: float) -> np.ndarray:
-        """This tick's per-beat corrections (dDelta_0, d_asym, d_rho_ll, dDelta_32) [rad].
+    # -- setpoint control --------------------------------------------------------------
+    def _tracking(self) -> bool:
+        return self.settings.setpoint_control and self.settings.mode == 'flapping'
 
-        A section is the tick nearest to the flap phase estimate crossing
-        beat_section_phase; there c_n = c* - K [y - y*, c_{n-1} - c*] is set (rate- and
-        size-limited) and reached linearly by the end of the beat. phase_step: the CPG
-        phase this tick's command advances (2 pi f T_c)."""
-        s, st = self.settings, self.state
-        since = (self.beat_section_estimate() - s.beat_section_phase) % (2.0 * math.pi)
+    def _handover(self, s: ControllerSettings, dt: float) -> ControllerSettings:
+        """The settings this tick flies: under setpoint control, from `setpoint_capture_s`
+        of full-amplitude flapping on, the envelope's design settings faded in and the
+        per-tick laws out over `setpoint_handover_s` (docs/commanded_flight.md)."""
+        st = self.state
+        if not self._tracking():
+            st.full_amplitude_s, st.handover = 0.0, 0.0
+            return s
+        st.full_amplitude_s = st.full_amplitude_s + dt if st.sigma >= 1.0 else 0.0
+        if st.full_amplitude_s >= s.setpoint_capture_s:
+            st.handover = min(1.0, st.handover + dt / s.setpoint_handover_s)
+        if st.handover <= 0.0:
+            return s
+        if self.envelope is None:
+            from .envelope import load_default
+            self.envelope = load_default()
+        if st.tracker is None:
+            from .tracking import SetpointTracker
+            st.tracker = SetpointTracker(self.envelope)
+        key = (id(s), st.handover)
+        if self._blend_cache[0] == key and self._blend_cache[1] is s:
+            return self._blend_cache[2]
+        a = st.handover
+        design = to_internal(self.envelope.design)
+        changes = {name: (1.0 - a) * getattr(s, name) + a * float(design[name])
+                   for name in DESIGN_FIELDS if name in design}
+        changes.update({name: (1.0 - a) * getattr(s, name) for name in PER_TICK_GAINS})
+        changes.update(k_f_climb=(1.0 - a) * s.k_f_climb, hold_frequency=False)
+        if a >= 1.0:
+            changes.update(yaw_damping=False, roll_hold=False)
+        # Direct construction: every value is a convex mix of valid ones.
+        blended = s.replace(**changes)
+        self._blend_cache = (key, s, blended)
+        return blended
+
+    def _measured_phase(self, t: float, sample, frequency_hz) -> float | None:
+        """The flap phase at t from the CPG's report at t_s, advanced at the frequency
+        commanded over [t_s, t] [rad]; None without a report."""
+        if sample is None or frequency_hz is None:
+            return None
+        t_s, phase = sample
+        if not (math.isfinite(t_s) and math.isfinite(phase)) or t_s > t + 1e-9:
+            return None
+        return float(phase) + 2.0 * math.pi * frequency_hz * (t - t_s)
+
+    def _beat_corrections(self, vs: VehicleState, phase_step: float,
+                          s: ControllerSettings, measured: float | None) -> np.ndarray:
+        """This tick's per-beat corrections (dDelta_0, d_asym, d_rho_ll, dDelta_32,
+        d_rho_flap) [rad].
+
+        A section is the tick nearest to the flap phase crossing the section's phase
+        (setpoint control: the CPG's reported phase and the envelope's section; otherwise
+        the estimate and beat_section_phase); there c_n is set (rate- and size-limited)
+        and reached linearly by the end of the beat. phase_step: the CPG phase this tick's
+        command advances (2 pi f T_c)."""
+        st = self.state
+        tracking = st.handover > 0.0 and st.tracker is not None
+        if tracking and measured is not None:
+            section = self.envelope.section_phase
+            phase = measured
+        else:
+            section, phase = self.settings.beat_section_phase, self.beat_section_estimate()
+            tracking = False
+        since = (phase - section) % (2.0 * math.pi)
+        if st.tracker is not None:
+            st.tracker.tick(vs)
         at_section = since < 0.5 * phase_step or since >= 2.0 * math.pi - 0.5 * phase_step
         if at_section and (st.beat_elapsed is None or st.beat_elapsed > math.pi):
             st.beats += 1
             st.beat_elapsed = since if since < math.pi else since - 2.0 * math.pi
             last = st.beat_target
-            target = self._beat_target(vs, last) if s.beat_feedback and s.mode == 'flapping' \
-                else np.zeros(BEAT_INPUTS)           # off: back to zero over the next beat
+            if tracking:
+                target = st.tracker.section(vs, self.settings, st.beat_elapsed, last)
+            elif self.settings.beat_feedback and self.settings.mode == 'flapping':
+                target = self._beat_target(vs, last)
+            else:
+                target = np.zeros(BEAT_CHANNELS)     # off: back to zero over the next beat
             st.beat_start, st.beat_target = last, target
         st.cpg_phase += phase_step
         if st.beat_elapsed is None:
-            return np.zeros(BEAT_INPUTS)             # before the first section
+            return np.zeros(BEAT_CHANNELS)           # before the first section
         w = min(max((st.beat_elapsed + phase_step) / (2.0 * math.pi), 0.0), 1.0)
         st.beat_elapsed += phase_step
         return st.beat_start + w * (st.beat_target - st.beat_start)

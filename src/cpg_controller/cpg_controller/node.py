@@ -13,6 +13,15 @@ Every field of `ControllerSettings` is a ROS parameter (angles as `<name>_deg`),
 tunable while flying. A scenario file (`scenario_file`) drives the settings over
 time; a value a person sets by hand holds until the scenario next sets the same
 setting.
+
+Setpoints (docs/commanded_flight.md): the parameters `setpoint.mode`,
+`setpoint.airspeed_m_s`, `setpoint.climb_rate_m_s`, `setpoint.turn_rate_deg_s` (ENU: +
+left), the topic `flight_setpoint` (cpg_interfaces/FlightSetpoint) and `cmd_vel`
+(geometry_msgs/Twist: linear.x airspeed, linear.z climb rate, angular.z turn rate, REP-103;
+after `cmd_vel_timeout_s` without one, back to the last flight_setpoint, else the
+parameters). Each turns setpoint control on. A parameter outside the envelope is refused
+with its bounds; a topic value is clamped into it (WARN on /diagnostics). Subscribes
+`cpg_state` for the CPG's phase (the tracker's wingbeat section).
 """
 from __future__ import annotations
 
@@ -21,7 +30,8 @@ import json
 import math
 
 import rclpy
-from cpg_interfaces.msg import CpgParameters
+from cpg_interfaces.msg import CpgParameters, CpgState, FlightSetpoint
+from geometry_msgs.msg import Twist
 from cpg_node_common.clock_guard import guard_clock
 from cpg_node_common.contract import Refusals
 from cpg_node_common.param_guard import guard_on_set, guard_post_set
@@ -54,6 +64,19 @@ RANGES = {
 }
 GENERIC_ANGLE_RANGE = (-360.0, 360.0)
 GENERIC_RANGE = (-1.0e3, 1.0e3)
+# Setpoint parameters (the issue's names) -> the settings' people names.
+SETPOINT_PARAMS = {'setpoint.airspeed_m_s': 'setpoint_airspeed',
+                   'setpoint.climb_rate_m_s': 'setpoint_climb_rate',
+                   'setpoint.turn_rate_deg_s': 'setpoint_turn_rate_deg',
+                   'setpoint.mode': 'mode'}
+_PEOPLE_TO_PARAM = {v: k for k, v in SETPOINT_PARAMS.items() if v != 'mode'}
+SETPOINT_DESCRIPTIONS = {
+    'setpoint.airspeed_m_s': ('airspeed setpoint [m/s] (flapping; inside the envelope)',
+                              (0.0, 50.0)),
+    'setpoint.climb_rate_m_s': ('climb-rate setpoint [m/s], up positive', (-20.0, 20.0)),
+    'setpoint.turn_rate_deg_s': ('heading-rate setpoint [deg/s], world ENU: positive is a '
+                                 'left turn (REP-103)', (-360.0, 360.0)),
+}
 
 
 def _time_s(stamp) -> float:
@@ -94,8 +117,21 @@ class FlightControllerNode(Node):
         self.odometry_taken = 0         # every odometry message taken, refused or not
         self._core_failure = ''
         self._max_lead_s = float(self.get_parameter('max_odom_lead_s').value)
+        self._cmd_vel_timeout_s = float(self.get_parameter('cmd_vel_timeout_s').value)
+        # The CPG's flap phase by stamp (the tracker's section), the topic setpoints.
+        self._flap_samples = {}
+        self._flap_stale = 0
+        self._topic_setpoint = None     # (people's settings, t received) of flight_setpoint
+        self._cmd_vel = None            # the same for cmd_vel
+        self._setpoint_source = 'parameters'
+        self._clamp_text = ''
         # Raw: the size is checked before the message is deserialized.
         self.create_subscription(Odometry, 'odom', self._on_raw_odom, 100, raw=True)
+        self.create_subscription(CpgState, 'cpg_state', self._on_cpg_state,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(FlightSetpoint, 'flight_setpoint', self._on_flight_setpoint,
+                                 10)
+        self.create_subscription(Twist, 'cmd_vel', self._on_cmd_vel, 10)
         guard_clock(self, self.refusals)
         self.add_on_set_parameters_callback(guard_on_set(self._validate))
         self.add_post_set_parameters_callback(guard_post_set(self, self._apply))
@@ -116,7 +152,21 @@ class FlightControllerNode(Node):
         self.declare_parameter('scenario_file', '', ParameterDescriptor(
             description='YAML timeline of modes and setpoints (config/scenarios/); empty: none',
             read_only=True))
+        self.declare_parameter('cmd_vel_timeout_s', 0.5, ParameterDescriptor(
+            description='after this long without a cmd_vel (controller time) the setpoint '
+                        'returns to the last flight_setpoint, else the parameters [s]',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+        self.declare_parameter('setpoint.mode', 'flapping', ParameterDescriptor(
+            description=f'flight mode under setpoint control: {" | ".join(MODES)} (the same '
+                        'setting as mode)'))
         for name, value in to_people(ControllerSettings()).items():
+            if name in _PEOPLE_TO_PARAM:
+                alias = _PEOPLE_TO_PARAM[name]
+                text, (lo, hi) = SETPOINT_DESCRIPTIONS[alias]
+                self.declare_parameter(alias, float(value), ParameterDescriptor(
+                    description=text, type=ParameterType.PARAMETER_DOUBLE,
+                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+                continue
             if isinstance(value, bool):
                 self.declare_parameter(name, value, ParameterDescriptor(
                     description=f'controller switch {name}'))
@@ -139,15 +189,50 @@ class FlightControllerNode(Node):
         # Values given at start (params file, -p) count as the base settings.
         self._base = {}
         for name in to_people(ControllerSettings()):
-            self._base[name] = self.get_parameter(name).value
+            self._base[name] = self.get_parameter(_PEOPLE_TO_PARAM.get(name, name)).value
 
     def _settings_names(self):
-        return set(to_people(ControllerSettings()))
+        return set(to_people(ControllerSettings())) - set(_PEOPLE_TO_PARAM) | set(
+            SETPOINT_PARAMS)
+
+    @staticmethod
+    def _people_name(name: str) -> str:
+        return SETPOINT_PARAMS.get(name, name)
+
+    def _envelope_reason(self, changes: dict):
+        """Why setpoint parameter `changes` (people's names) leave the envelope, or None."""
+        keys = {'setpoint_airspeed', 'setpoint_climb_rate', 'setpoint_turn_rate_deg'}
+        if not keys & set(changes):
+            return None
+        from .envelope import load_default
+        try:
+            env = self.controller.envelope or load_default()
+        except ValueError as error:
+            return str(error)
+        s = self.controller.settings
+        v = float(changes.get('setpoint_airspeed', s.setpoint_airspeed))
+        h = float(changes.get('setpoint_climb_rate', s.setpoint_climb_rate))
+        r = math.radians(float(changes['setpoint_turn_rate_deg'])) \
+            if 'setpoint_turn_rate_deg' in changes else s.setpoint_turn_rate
+        if env.contains((v, h, r)):
+            return None
+        b = env.box()
+        near, _ = env.clamp((v, h, r))
+        return (f'setpoint (airspeed {v:g} m/s, climb {h:g} m/s, turn {math.degrees(r):g} '
+                f'deg/s) is outside the flight envelope; held in every combination: '
+                f'airspeed {b["airspeed_m_s"][0]:g}-{b["airspeed_m_s"][1]:g} m/s, climb '
+                f'{b["climb_rate_m_s"][0]:g}-{b["climb_rate_m_s"][1]:g} m/s, turn rate '
+                f'+-{math.degrees(b["turn_rate_rad_s"][1]):g} deg/s (the nearest held: '
+                f'{near[0]:.2f} m/s, {near[1]:.2f} m/s, {math.degrees(near[2]):.1f} deg/s; '
+                'docs/commanded_flight.md)')
 
     def _validate(self, params):
         names = self._settings_names()
         changes = {}
         for p in params:
+            if p.name == 'cmd_vel_timeout_s' and not math.isfinite(p.value):
+                return SetParametersResult(successful=False,
+                                           reason='cmd_vel_timeout_s must be finite')
             if p.name in names:
                 if isinstance(p.value, float) and not math.isfinite(p.value):
                     return SetParametersResult(
@@ -156,7 +241,7 @@ class FlightControllerNode(Node):
                         math.isfinite(x) for x in p.value):
                     return SetParametersResult(
                         successful=False, reason=f'{p.name}: every value must be finite')
-                changes[p.name] = p.value
+                changes[self._people_name(p.name)] = p.value
         for p in params:
             if p.name == 'max_odom_lead_s' and not math.isfinite(p.value):
                 return SetParametersResult(successful=False,
@@ -168,6 +253,10 @@ class FlightControllerNode(Node):
         except (ValueError, TypeError) as error:
             self._rejected += 1
             return SetParametersResult(successful=False, reason=str(error))
+        reason = self._envelope_reason(changes)
+        if reason is not None:
+            self._rejected += 1
+            return SetParametersResult(successful=False, reason=reason)
         reason = self._check_against_schedule(changes)
         if reason is not None:
             self._rejected += 1
@@ -207,11 +296,17 @@ class FlightControllerNode(Node):
         now = self._now()
         for p in params:
             if p.name in names:
-                key = p.name[:-4] if p.name.endswith('_deg') and p.name[:-4] in ANGLE_FIELDS \
-                    else p.name
-                self._overrides[key] = (to_internal({p.name: p.value})[key], now)
+                name = self._people_name(p.name)
+                key = name[:-4] if name.endswith('_deg') and name[:-4] in ANGLE_FIELDS \
+                    else name
+                self._overrides[key] = (to_internal({name: p.value})[key], now)
+                if p.name.startswith('setpoint.') and p.name != 'setpoint.mode':
+                    # A setpoint given is a setpoint to fly.
+                    self._overrides['setpoint_control'] = (True, now)
             elif p.name == 'max_odom_lead_s':
                 self._max_lead_s = float(p.value)
+            elif p.name == 'cmd_vel_timeout_s':
+                self._cmd_vel_timeout_s = float(p.value)
         try:
             self.controller.set_settings(self._effective_settings(now))
         except (ValueError, TypeError) as exc:   # checked in _validate; never expected
@@ -231,6 +326,101 @@ class FlightControllerNode(Node):
             else:
                 keep[key] = value
         return settings.replace(**keep) if keep else settings
+
+    def _flown_settings(self, t: float) -> ControllerSettings:
+        """The effective settings with a topic setpoint on top: cmd_vel while it is fresh
+        (cmd_vel_timeout_s in the controller's time), else the last flight_setpoint."""
+        settings = self._effective_settings(t)
+        source, values = 'parameters', None
+        if self._cmd_vel is not None:
+            if t - self._cmd_vel[1] <= self._cmd_vel_timeout_s:
+                source, values = 'cmd_vel', self._cmd_vel[0]
+            else:
+                self._cmd_vel = None
+                self.get_logger().info(f'cmd_vel silent for {self._cmd_vel_timeout_s:g} s: '
+                                       'back to ' + ('flight_setpoint' if self._topic_setpoint
+                                                     else 'the parameters'))
+        if values is None and self._topic_setpoint is not None:
+            source, values = 'flight_setpoint', self._topic_setpoint[0]
+        self._setpoint_source = source
+        if values is None:
+            return settings
+        try:
+            return settings.replace(**values)
+        except (ValueError, TypeError) as error:
+            self._core_failed(f'{source} not applied: {error}')
+            return settings
+
+    def _topic_values(self, mode: str, v: float, h: float, r: float, source: str):
+        """Settings of a topic setpoint, clamped into the envelope (reported), or None."""
+        if not all(math.isfinite(x) for x in (v, h, r)):
+            self._refuse('out_of_range', f'{source}: a setpoint must be finite, got '
+                         f'({v}, {h}, {r})')
+            return None
+        if mode not in MODES:
+            self._refuse('out_of_range', f'{source}: mode {mode!r}; accepted: '
+                         f'{", ".join(MODES)}')
+            return None
+        from .envelope import load_default
+        try:
+            env = self.controller.envelope or load_default()
+        except ValueError as error:
+            self._core_failed(str(error))
+            return None
+        (cv, ch, cr), moved = env.clamp((v, h, r))
+        if moved:
+            self._clamp_text = (
+                f'{source} setpoint ({v:g} m/s, {h:g} m/s, {math.degrees(r):g} deg/s) '
+                f'clamped to the envelope: ({cv:.2f} m/s, {ch:.2f} m/s, '
+                f'{math.degrees(cr):.1f} deg/s)')
+            self.get_logger().warning(self._clamp_text, throttle_duration_sec=1.0)
+        return {'mode': mode, 'setpoint_control': True, 'setpoint_airspeed': float(cv),
+                'setpoint_climb_rate': float(ch), 'setpoint_turn_rate': float(cr)}
+
+    def _on_flight_setpoint(self, msg: FlightSetpoint) -> None:
+        try:
+            values = self._topic_values(msg.mode or 'flapping', msg.airspeed_m_s,
+                                        msg.climb_rate_m_s, msg.turn_rate_rad_s,
+                                        'flight_setpoint')
+            if values is not None:
+                self._topic_setpoint = (values, self._tick_t)
+        except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
+            self._core_failed(f'flight_setpoint handling failed: {exc!r}')
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        try:
+            values = self._topic_values('flapping', msg.linear.x, msg.linear.z, msg.angular.z,
+                                        'cmd_vel')
+            if values is not None:
+                self._cmd_vel = (values, self._tick_t)
+        except Exception as exc:  # noqa: BLE001
+            self._core_failed(f'cmd_vel handling failed: {exc!r}')
+
+    def _on_cpg_state(self, msg: CpgState) -> None:
+        try:
+            i = list(msg.joint_names).index('right_flap')
+            t = _time_s(msg.header.stamp)
+            x, v = float(msg.x[i]), float(msg.v[i])
+        except (ValueError, IndexError):
+            return                       # not this CPG's: nothing to take
+        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(v)):
+            return
+        self._flap_samples[round(t * 1e9)] = (t, math.atan2(v, x))
+        if len(self._flap_samples) > 200:
+            for k in sorted(self._flap_samples)[:100]:
+                del self._flap_samples[k]
+
+    def _flap_sample(self, tick: float, period: float):
+        """The CPG's report of the last tick (what the in-process loop gives), else the
+        latest before this tick; None without one."""
+        exact = self._flap_samples.get(round((tick - period) * 1e9))
+        if exact is not None:
+            return exact
+        older = [k for k in self._flap_samples if k <= round(tick * 1e9)]
+        if not older:
+            return None
+        self._flap_stale += 1
+        return self._flap_samples[max(older)]
 
     def _now(self) -> float:
         """The controller's own time: the last control tick it answered (it follows the
@@ -336,8 +526,8 @@ class FlightControllerNode(Node):
                                          (v.x, v.y, v.z), (w.x, w.y, w.z))
         saved = copy.deepcopy(self.controller.state)
         try:
-            self.controller.set_settings(self._effective_settings(tick))
-            command = self.controller.update(state)
+            self.controller.set_settings(self._flown_settings(tick))
+            command = self.controller.update(state, flap_phase=self._flap_sample(tick, period))
             out = command_to_msg(command, msg.header.stamp, period)
             if not _finite_set(out):
                 raise FloatingPointError('the controller\'s output is not finite')
@@ -363,19 +553,42 @@ class FlightControllerNode(Node):
         problems = [x for x in (self.refusals.summary(), self._core_failure and
                                 f'core failures {self._core_failures} (last: '
                                 f'{self._core_failure})') if x]
+        tracker = self.controller.state.tracker
+        setpoint = [('setpoint_source', self._setpoint_source),
+                    ('setpoint_control', str(self.controller.settings.setpoint_control)),
+                    ('handover', f'{self.controller.state.handover:.3f}'),
+                    ('flap_phase_stale', str(self._flap_stale))]
+        if tracker is not None and tracker.s_ref is not None:
+            setpoint += [('setpoint_commanded', _triple(tracker.commanded)),
+                         ('setpoint_reference', _triple(tracker.s_ref)),
+                         ('setpoint_integral', _triple(tracker.integral)),
+                         ('setpoint_clamped', str(tracker.clamped))]
+            if tracker.measured is not None:
+                setpoint.append(('measured_beat_average', _triple(tracker.measured)))
+        clamped = self._clamp_text or (
+            f'setpoint clamped to the envelope: {_triple(tracker.commanded)}'
+            if tracker is not None and tracker.clamped else '')
+        if clamped:
+            problems.append(clamped)
+        self._clamp_text = ''
         values = [('rejected_inputs', str(self._rejected)),
                   ('republished_parameters', str(self._republished)),
                   ('core_failures', str(self._core_failures)),
-                  *self.refusals.key_values()]
+                  *setpoint, *self.refusals.key_values()]
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK if self._rejected == 0 and not self._core_failures
-            else DiagnosticStatus.WARN,
+            and not clamped else DiagnosticStatus.WARN,
             name='flight_controller', hardware_id='cpg_controller',
             message='; '.join([f'mode {self._last_mode}'] + problems),
             values=[KeyValue(key=k, value=v) for k, v in values])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
+
+
+def _triple(s) -> str:
+    """A setpoint (V, h, r) as people read it: m/s, m/s, deg/s (ENU)."""
+    return f'{s[0]:.3f} m/s, {s[1]:+.3f} m/s, {math.degrees(s[2]):+.2f} deg/s'
 
 
 def _finite_set(msg: CpgParameters) -> bool:

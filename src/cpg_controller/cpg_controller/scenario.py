@@ -166,8 +166,9 @@ def scenario_from_mapping(data: Mapping, source: str = '<mapping>') -> Scenario:
     current = settings
     for n, raw in enumerate(data.get('timeline') or []):
         where = f'{source}: timeline[{n}]'
-        if not isinstance(raw, Mapping) or 't' not in raw or 'set' not in raw:
-            raise ValueError(f'{where}: each event needs t and set')
+        if not isinstance(raw, Mapping) or 't' not in raw or not (
+                'set' in raw or 'setpoint' in raw):
+            raise ValueError(f'{where}: each event needs t and set (or setpoint)')
         t = float(raw['t'])
         ramp = float(raw.get('ramp_s', 0.0))
         if not (0.0 <= t <= duration) or t < last_t:
@@ -175,7 +176,8 @@ def scenario_from_mapping(data: Mapping, source: str = '<mapping>') -> Scenario:
         if ramp < 0.0 or not math.isfinite(ramp):
             raise ValueError(f'{where}: ramp_s = {ramp} must be >= 0')
         try:
-            changes = to_internal(raw['set'])
+            changes = to_internal(raw.get('set') or {})
+            changes.update(setpoint_changes(raw.get('setpoint')))
             current = current.replace(**changes)  # validates the combination
         except (ValueError, TypeError) as error:
             raise ValueError(f'{where} ({raw.get("label", "")}): {error}') from None
@@ -184,6 +186,35 @@ def scenario_from_mapping(data: Mapping, source: str = '<mapping>') -> Scenario:
     return Scenario(name=str(data.get('name', pathlib.Path(source).stem)), duration_s=duration,
                     initial_state=dict(data.get('initial_state') or {}), changes=initial,
                     events=tuple(events), command_path=command_path)
+
+
+# A setpoint event's fields (people's names) and the settings they set.
+SETPOINT_FIELDS = {'mode': 'mode', 'airspeed_m_s': 'setpoint_airspeed',
+                   'climb_rate_m_s': 'setpoint_climb_rate',
+                   'turn_rate_deg_s': 'setpoint_turn_rate'}
+
+
+def setpoint_changes(values) -> dict:
+    """Settings of a `setpoint:` event ({mode, airspeed_m_s, climb_rate_m_s,
+    turn_rate_deg_s}, ENU turn rate: positive left); fields not named keep their value,
+    and the event turns setpoint control on."""
+    if values is None:
+        return {}
+    if not isinstance(values, Mapping):
+        raise ValueError('setpoint: a mapping of ' + ', '.join(SETPOINT_FIELDS))
+    unknown = set(values) - set(SETPOINT_FIELDS)
+    if unknown:
+        raise ValueError(f'setpoint: unknown fields {sorted(unknown)}; accepted: '
+                         f'{", ".join(SETPOINT_FIELDS)}')
+    out = {'setpoint_control': True}
+    for key, value in values.items():
+        if key == 'mode':
+            out['mode'] = str(value)
+        elif key == 'turn_rate_deg_s':
+            out['setpoint_turn_rate'] = math.radians(float(value))
+        else:
+            out[SETPOINT_FIELDS[key]] = float(value)
+    return out
 
 
 def load_scenario(path) -> Scenario:

@@ -53,8 +53,8 @@ import time
 import numpy as np
 import scipy.linalg
 
-from cpg_controller.controller import (BEAT_INPUTS, BEAT_STATES, ControllerSettings,
-                                       FlightController)
+from cpg_controller.controller import (BEAT_CHANNELS, BEAT_INPUTS, BEAT_STATES,
+                                       ControllerSettings, FlightController)
 
 from ..stability.floquet import find_periodic_orbit, monodromy, newton_least_squares
 from ..stability.loop_map import LoopMap
@@ -69,10 +69,18 @@ class _Injected(FlightController):
 
     def __init__(self, settings, period_s, target):
         super().__init__(settings, period_s)
-        self._injected = np.asarray(target, float)
+        self._injected = _channels(target)
 
     def _beat_target(self, vs, last):
         return self._injected
+
+
+def _channels(c) -> np.ndarray:
+    """Corrections as the controller's BEAT_CHANNELS-vector (the channels not given: 0)."""
+    out = np.zeros(BEAT_CHANNELS)
+    c = np.asarray(c, float)
+    out[:c.size] = c
+    return out
 
 
 class BeatMap:
@@ -94,7 +102,7 @@ class BeatMap:
 
         def controller(target):
             ctl = _Injected(P.settings, loop.options.control_period_s, target)
-            ctl.state.beat_target = np.asarray(c_prev, float)
+            ctl.state.beat_target = _channels(c_prev)
             # The phase estimate on the section at the first tick.
             ctl.state.cpg_phase = P.settings.beat_section_phase
             return ctl
@@ -137,22 +145,26 @@ def start_settings(overrides: dict | None = None) -> ControllerSettings:
 
 def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
              q_body=(1, 1, 1, 10, 10, .1, .1, .1), q_cpg: float = 1e-3, q_input: float = 1.0,
-             discount: float = 1.02):
-    """The per-beat LQR at the orbit (z*, c*) of F: (K_body (inputs x 12), |mu| open loop,
-    |mu| full state feedback, |mu| body feedback), each largest first."""
+             discount: float = 1.02, A: np.ndarray | None = None):
+    """The per-beat LQR at the orbit (z*, c*) of F: (K_body (inputs x (8 + inputs)),
+    |mu| open loop, |mu| full state feedback, |mu| body feedback), each largest first.
+    The inputs are cs's channels (4: the `beat_*` law's, 5: the setpoint tracker's). A: the
+    monodromy dF/dz at the orbit if already known."""
+    m = cs.size
     eps = F.map.default_eps()
-    A = monodromy(lambda x: F(x, cs, cs), zs, eps)
+    if A is None:
+        A = monodromy(lambda x: F(x, cs, cs), zs, eps)
     e = 1e-4
     b_prev = np.column_stack([(F(zs, cs + d, cs) - F(zs, cs - d, cs)) / (2 * e)
-                              for d in np.eye(BEAT_INPUTS) * e])
+                              for d in np.eye(m) * e])
     b_now = np.column_stack([(F(zs, cs, cs + d) - F(zs, cs, cs - d)) / (2 * e)
-                             for d in np.eye(BEAT_INPUTS) * e])
+                             for d in np.eye(m) * e])
     n = zs.size
-    Aa = np.block([[A, b_prev], [np.zeros((BEAT_INPUTS, n + BEAT_INPUTS))]])
-    Ba = np.vstack([b_now, np.eye(BEAT_INPUTS)])
+    Aa = np.block([[A, b_prev], [np.zeros((m, n + m))]])
+    Ba = np.vstack([b_now, np.eye(m)])
     Q = np.diag(np.concatenate([np.asarray(q_body, float), np.full(n - BEAT_STATES, q_cpg),
-                                np.full(BEAT_INPUTS, q_input)]))
-    R = np.eye(BEAT_INPUTS) * r
+                                np.full(m, q_input)]))
+    R = np.eye(m) * r
     Ad, Bd = Aa / discount, Ba / discount
     X = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
     K = np.linalg.solve(R + Bd.T @ X @ Bd, Bd.T @ X @ Ad)
