@@ -118,7 +118,15 @@ def test_ctrl_c_stops_every_node_and_leaves_a_valid_run_folder(tmp_path):
          '--config-dir', str(config), '--out', str(out), '--domain-id', '142'],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env=dict(os.environ, CPG_FLIGHT_ROOT=str(ROOT)))
-    time.sleep(8.0)                       # start-up and a few seconds of flight
+    # Start-up and some flight: until the recording holds data (a loaded machine starts
+    # slower than 8 s), then two seconds more.
+    deadline = time.monotonic() + 90.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        bags = list(out.glob('*/recording/*.mcap')) if out.exists() else []
+        if bags and max(b.stat().st_size for b in bags) > 50_000:
+            break
+        time.sleep(0.5)
+    time.sleep(2.0)
     proc.send_signal(signal.SIGINT)
     text, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, text[-2000:]

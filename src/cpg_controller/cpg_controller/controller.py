@@ -580,19 +580,20 @@ class FlightController:
         per-tick laws out over `setpoint_handover_s` (docs/commanded_flight.md)."""
         st = self.state
         if not self._tracking():
-            st.full_amplitude_s, st.handover = 0.0, 0.0
+            st.full_amplitude_s, st.handover, st.tracker = 0.0, 0.0, None
             return s
         st.full_amplitude_s = st.full_amplitude_s + dt if st.sigma >= 1.0 else 0.0
-        if st.full_amplitude_s >= s.setpoint_capture_s:
-            st.handover = min(1.0, st.handover + dt / s.setpoint_handover_s)
-        if st.handover <= 0.0:
-            return s
         if self.envelope is None:
             from .envelope import load_default
             self.envelope = load_default()
         if st.tracker is None:
+            # From the capture on: it measures the beat averages the handover starts from.
             from .tracking import SetpointTracker
             st.tracker = SetpointTracker(self.envelope)
+        if st.full_amplitude_s >= s.setpoint_capture_s:
+            st.handover = min(1.0, st.handover + dt / s.setpoint_handover_s)
+        if st.handover <= 0.0:
+            return s
         key = (id(s), st.handover)
         if self._blend_cache[0] == key and self._blend_cache[1] is s:
             return self._blend_cache[2]
@@ -630,23 +631,29 @@ class FlightController:
         and reached linearly by the end of the beat. phase_step: the CPG phase this tick's
         command advances (2 pi f T_c)."""
         st = self.state
-        tracking = st.handover > 0.0 and st.tracker is not None
-        if tracking and measured is not None:
-            section = self.envelope.section_phase
-            phase = measured
-        else:
-            section, phase = self.settings.beat_section_phase, self.beat_section_estimate()
-            tracking = False
-        since = (phase - section) % (2.0 * math.pi)
         if st.tracker is not None:
             st.tracker.tick(vs)
+        tracking = st.handover > 0.0 and st.tracker is not None
+        if tracking and measured is None:
+            # No report of the CPG's phase (yet): no section, the corrections held.
+            st.cpg_phase += phase_step
+            if st.beat_elapsed is None:
+                return np.array(st.beat_target)
+            st.beat_elapsed += phase_step
+            w = min(max(st.beat_elapsed / (2.0 * math.pi), 0.0), 1.0)
+            return st.beat_start + w * (st.beat_target - st.beat_start)
+        if tracking:
+            section, phase = self.envelope.section_phase, measured
+        else:
+            section, phase = self.settings.beat_section_phase, self.beat_section_estimate()
+        since = (phase - section) % (2.0 * math.pi)
         at_section = since < 0.5 * phase_step or since >= 2.0 * math.pi - 0.5 * phase_step
         if at_section and (st.beat_elapsed is None or st.beat_elapsed > math.pi):
             st.beats += 1
             st.beat_elapsed = since if since < math.pi else since - 2.0 * math.pi
             last = st.beat_target
             if tracking:
-                target = st.tracker.section(vs, self.settings, st.beat_elapsed, last)
+                target = st.tracker.section(vs, s, st.beat_elapsed, last)
             elif self.settings.beat_feedback and self.settings.mode == 'flapping':
                 target = self._beat_target(vs, last)
             else:

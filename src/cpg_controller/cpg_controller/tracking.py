@@ -47,44 +47,44 @@ class SetpointTracker:
         self.clamped = False                      # whether it was moved into the envelope
         self.measured: np.ndarray | None = None   # the last beat's averages
         self.lookup = np.zeros(3)
-        self._last = None                         # (t, altitude, yaw) at the last section
-        self._speed_sum = 0.0
-        self._speed_n = 0
+        self._samples = []                        # (t, altitude, yaw, |v|) of recent ticks
+        self._last_t = None                       # the last section's time
 
     def tick(self, vs) -> None:
-        """Accumulate the beat's airspeed samples (every control tick)."""
-        self._speed_sum += float(np.linalg.norm(vs.velocity_frd_m_s))
-        self._speed_n += 1
+        """Keep the last beat's samples (every control tick)."""
+        self._samples.append((vs.t, -float(vs.position_ned_m[2]), float(vs.euler_rad[2]),
+                              float(np.linalg.norm(vs.velocity_frd_m_s))))
+        if len(self._samples) > 64:
+            del self._samples[:len(self._samples) - 64]
 
-    def _measure(self, vs) -> np.ndarray | None:
-        t, alt, yaw = vs.t, -float(vs.position_ned_m[2]), float(vs.euler_rad[2])
-        out = None
-        if self._last is not None and t > self._last[0] and self._speed_n > 1:
-            dt = t - self._last[0]
-            # The last sample is this section's own: the beat's are the ones before it.
-            speed = (self._speed_sum - float(np.linalg.norm(vs.velocity_frd_m_s))) / (
-                self._speed_n - 1)
-            out = np.array([speed, (alt - self._last[1]) / dt,
-                            -_wrap(yaw - self._last[2]) / dt])   # NED yaw rate -> ENU
-        self._last = (t, alt, yaw)
-        self._speed_sum = float(np.linalg.norm(vs.velocity_frd_m_s))
-        self._speed_n = 1
-        return out
+    def _measure(self, vs, beat_s: float) -> np.ndarray | None:
+        """The averages over the beat that ends now (one beat_s back): climb rate and
+        heading rate from the end points, airspeed the mean over its ticks (this one
+        excluded), or None before one beat of samples."""
+        t = vs.t
+        old = [q for q in self._samples if q[0] <= t - beat_s + 1e-9]
+        if not old:
+            return None
+        t0, alt0, yaw0, _ = old[-1]
+        inside = [q[3] for q in self._samples if t0 <= q[0] < t - 1e-9]
+        dt = t - t0
+        alt, yaw = -float(vs.position_ned_m[2]), float(vs.euler_rad[2])
+        return np.array([float(np.mean(inside)), (alt - alt0) / dt,
+                         -_wrap(yaw - yaw0) / dt])            # NED yaw rate -> ENU
 
     def section(self, vs, settings, phase_offset: float, last: np.ndarray) -> np.ndarray:
         """The corrections for the beat that starts here [rad] (module doc).
 
         phase_offset: the flap phase at this tick minus the section's [rad]."""
         env, s = self.envelope, settings
-        measured = self._measure(vs)
+        measured = self._measure(vs, 1.0 / s.frequency_hz)
         command = np.array([s.setpoint_airspeed, s.setpoint_climb_rate, s.setpoint_turn_rate])
         self.commanded, self.clamped = env.clamp(command)
         if self.s_ref is None:
             # Start from what the vehicle flies (clamped in), so the handover is a sweep too.
-            start = measured if measured is not None else np.array(
-                [float(np.linalg.norm(vs.velocity_frd_m_s)), vs.climb_rate_m_s, 0.0])
+            start = measured if measured is not None else self.commanded
             self.s_ref = env.clamp(start)[0]
-        dt = (vs.t - self._last_t) if getattr(self, '_last_t', None) is not None else 0.0
+        dt = (vs.t - self._last_t) if self._last_t is not None else 0.0
         self._last_t = vs.t
         limit = np.array([s.setpoint_airspeed_accel, s.setpoint_climb_accel,
                           s.setpoint_turn_accel]) * dt

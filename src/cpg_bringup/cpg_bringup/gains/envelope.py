@@ -56,9 +56,12 @@ LATERAL = (1, 2, 3)            # channels chosen of least norm
 PENALTY = 1e-3
 TOLERANCE = 2e-3               # orbit residual accepted (Newton stalls at 1e-4 - 5e-4 here)
 
+# Beyond the aim (4.5-7 m/s, -1 to +1.5 m/s, +-110 deg/s) where it is cheap: the climb
+# to 2.5 m/s holds the Eq. 19 flight's own climb (2.1-2.4 m/s at 5.5-5.7 m/s), which the
+# handover starts from; 130 deg/s and -1.5 m/s probe the edges.
 GRID = dict(airspeed=(4.5, 5.0, 5.5, 6.0, 6.5, 7.0),
-            climb=(-1.0, -0.5, 0.0, 0.5, 1.0, 1.5),
-            turn_deg=(0.0, 30.0, 60.0, 90.0, 110.0))
+            climb=(-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5),
+            turn_deg=(0.0, 30.0, 60.0, 90.0, 110.0, 130.0))
 QUICK = dict(airspeed=(5.3, 6.0), climb=(0.0, 0.6), turn_deg=(0.0, 90.0))
 
 
