@@ -49,6 +49,7 @@ class SetpointTracker:
         self.lookup = np.zeros(3)
         self._samples = []                        # (t, altitude, yaw, |v|) of recent ticks
         self._last_t = None                       # the last section's time
+        self.sections = 0
 
     def tick(self, vs) -> None:
         """Keep the last beat's samples (every control tick)."""
@@ -99,7 +100,12 @@ class SetpointTracker:
         self.lookup = env.clamp(self.s_ref + self.integral)[0]
         ref = env.reference(self.lookup)
         y = np.concatenate([vs.velocity_frd_m_s, vs.euler_rad[:2], vs.rates_frd_rad_s])
-        xi = np.concatenate([y - ref.state_at(phase_offset), last - ref.c_ref])
+        # The first section takes over from the per-tick laws, not from a beat of its own:
+        # its memory term starts at the orbit's c* (the corrections still ramp from where
+        # they are).
+        memory = ref.c_ref if self.sections == 0 else last
+        self.sections += 1
+        xi = np.concatenate([y - ref.state_at(phase_offset), memory - ref.c_ref])
         target = ref.c_ref - ref.gain @ xi
         if s.beat_rate_limit > 0.0:
             target = last + np.clip(target - last, -s.beat_rate_limit, s.beat_rate_limit)
