@@ -26,7 +26,7 @@ import tempfile
 def main(argv=None) -> int:
     from cpg_controller.scenario import load_scenario
 
-    from . import main_job
+    from . import command_line, main_job
     from .flightlog import from_recording
     from .pingpong import measure_roundtrip
     ap = argparse.ArgumentParser(prog='make bench', description=__doc__.split('\n')[0])
@@ -34,15 +34,16 @@ def main(argv=None) -> int:
                     help='a name in config/scenarios/ or a YAML path (default paper_flight)')
     ap.add_argument('--config-dir', type=pathlib.Path, default=main_job.ROOT / 'config')
     ap.add_argument('--roundtrips', type=int, default=2000, help='ping-pongs to time')
-    ap.add_argument('--domain-id', type=int, default=None)
+    ap.add_argument('--domain-id', type=int, default=None,
+                    help='ROS_DOMAIN_ID (default: the exported one, else 100 + pid mod 40)')
     a = ap.parse_args(argv)
     try:
         scenario_file = main_job.scenario_path(a.scenario, a.config_dir)
-    except main_job.JobError as error:
+        domain = command_line.ros_domain_id(a.domain_id, fallback=100 + os.getpid() % 40)
+    except (main_job.JobError, ValueError) as error:
         print(f'make bench: {error}', file=sys.stderr)
         return 2
     scenario = load_scenario(scenario_file)
-    domain = a.domain_id if a.domain_id is not None else 100 + os.getpid() % 40
 
     print(f'1/3 {scenario.name} ({scenario.duration_s:g} s) in one process', flush=True)
     proc_log, proc_wall = main_job.fly_in_process(scenario, a.config_dir)

@@ -213,7 +213,8 @@ def main(argv=None) -> int:
                          'state ready later than this after its due time is a miss')
     ap.add_argument('--toggle-s', type=float, default=0.2, help='period of the bias changes')
     ap.add_argument('--bias-deg', type=float, default=10.0)
-    ap.add_argument('--domain-id', type=int, default=198)
+    ap.add_argument('--domain-id', type=int, default=None,
+                    help='ROS_DOMAIN_ID (default: the exported one, else 198)')
     ap.add_argument('--nice', type=int, default=0,
                     help='run the simulator, the CPG and this process at niceness N (negative: '
                          'higher priority than the rest of the machine; needs CAP_SYS_NICE)')
@@ -228,6 +229,12 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=pathlib.Path, default=None,
                     help='folder for the node logs (default: a temporary folder)')
     a = ap.parse_args(argv)
+    from .command_line import ros_domain_id
+    try:
+        a.domain_id = ros_domain_id(a.domain_id, fallback=198)
+    except ValueError as error:
+        print(f'hil_bench: {error}', file=sys.stderr)
+        return 2
     decimation = 1000.0 / a.command_rate_hz
     if a.command_rate_hz <= 0 or abs(decimation - round(decimation)) > 1e-9:
         print(f'hil_bench: --command-rate-hz {a.command_rate_hz:g}: must be 1000 / n Hz '

@@ -26,6 +26,7 @@ import time
 import numpy as np
 import yaml
 
+from . import command_line
 from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executable
 
 ROOT = pathlib.Path(os.environ.get('CPG_FLIGHT_ROOT', pathlib.Path.cwd()))
@@ -42,15 +43,11 @@ class JobError(RuntimeError):
 
 
 def scenario_path(name_or_path: str, config_dir: pathlib.Path) -> pathlib.Path:
-    p = pathlib.Path(name_or_path)
-    if p.suffix in ('.yaml', '.yml') and p.exists():
-        return p
-    candidate = config_dir / 'scenarios' / f'{name_or_path}.yaml'
-    if candidate.exists():
-        return candidate
-    known = sorted(x.stem for x in (config_dir / 'scenarios').glob('*.yaml'))
-    raise JobError(f'unknown scenario {name_or_path!r}: not a file and not one of '
-                   f'{", ".join(known) or "(none)"} in {config_dir / "scenarios"}')
+    """A scenario's YAML file from its name or path (`command_line.scenario_path`)."""
+    try:
+        return command_line.scenario_path(name_or_path, config_dir)
+    except command_line.UnknownScenario as error:
+        raise JobError(str(error)) from None
 
 
 def _config_file(config_dir: pathlib.Path, name: str) -> str:
@@ -364,17 +361,55 @@ def topic_counts(run_dir: pathlib.Path, recorded: dict) -> dict:
     return out
 
 
-def analyse(log, scenario, run_dir: pathlib.Path, label: str) -> dict:
+def scenario_windows(scenario, config_dir: pathlib.Path | None = None) -> dict:
+    """The summary's windows of a scenario, {name: (t0, t1)} [s].
+
+    Those listed for the scenario's name in `<config_dir>/summary_windows.yaml`, else one
+    per phase of its timeline: from each labelled event to the next labelled one (the
+    first phase, from 0 s, is named 'start'; events at one time are one phase, named by
+    the first label). Always 'final_2s', the last 2 s.
+    """
+    duration = float(scenario.duration_s)
+    windows = {}
+    listed = {}
+    path = pathlib.Path(config_dir or ROOT / 'config') / 'summary_windows.yaml'
+    if path.is_file():
+        try:
+            listed = (yaml.safe_load(path.read_text()) or {}).get(scenario.name) or {}
+            windows = {str(k): (float(v[0]), float(v[1])) for k, v in listed.items()}
+        except (yaml.YAMLError, AttributeError, TypeError, ValueError, IndexError) as error:
+            raise JobError(f'{path}: {" ".join(str(error).split())}; each entry is '
+                           'NAME: [t0_s, t1_s] under a scenario name') from None
+    if not listed:
+        starts = [(0.0, 'start')]
+        for event in scenario.events:
+            if event.label and event.t > starts[-1][0]:
+                starts.append((float(event.t), event.label))
+        ends = [t for t, _ in starts[1:]] + [duration]
+        windows = {label: (t0, t1) for (t0, label), t1 in zip(starts, ends) if t1 > t0}
+    for name, (t0, t1) in windows.items():
+        if not 0.0 <= t0 < t1:
+            raise JobError(f'{path}: {scenario.name}.{name} = [{t0:g}, {t1:g}]: a window '
+                           'needs 0 <= t0 < t1')
+    windows['final_2s'] = (max(0.0, duration - 2.0), duration)
+    return windows
+
+
+def reached_windows(windows: dict, t_end: float):
+    """(windows cut at t_end, names of those not reached): a flight stopped early keeps
+    the part of each window it flew."""
+    kept = {k: (a, min(b, t_end)) for k, (a, b) in windows.items() if a < t_end}
+    return kept, [k for k in windows if k not in kept]
+
+
+def analyse(log, scenario, run_dir: pathlib.Path, label: str, config_dir=None) -> dict:
     from .analysis import figures, metrics
-    windows = {'glide': (0.0, 1.5), 'ascent': (0.0, 10.0), 'climb_before_turn': (5.0, 10.0),
-               'per_beat_before_turn': (7.5, 10.0),
-               'turn_entry': (10.0, 15.0),
-               'turn_steady': (15.0, 20.0), 'recovery': (20.0, scenario.duration_s),
-               'final_2s': (max(0.0, scenario.duration_s - 2.0), scenario.duration_s)}
-    # Windows of the paper's 30-s flight; a shorter scenario keeps those it reaches.
-    end = float(log.t[-1])
-    windows = {k: (a, min(b, end)) for k, (a, b) in windows.items() if a < end}
+    windows, missing = reached_windows(scenario_windows(scenario, config_dir),
+                                       float(log.t[-1]))
     summary = metrics.summary(log, windows=windows)
+    summary['windows_s'] = {k: list(v) for k, v in windows.items()}
+    if missing:
+        summary['windows_not_reached'] = missing
     paths = [figures.body_states(log, run_dir / f'body_states{label}.png'),
              figures.cpg_outputs(log, run_dir / f'cpg_outputs{label}.png'),
              figures.ground_track(log, run_dir / f'ground_track{label}.png'),
@@ -396,7 +431,8 @@ def main(argv=None) -> int:
     parser.add_argument('--config-dir', type=pathlib.Path, default=ROOT / 'config')
     parser.add_argument('--out', type=pathlib.Path, default=ROOT / 'runs')
     parser.add_argument('--domain-id', type=int, default=None,
-                        help='ROS_DOMAIN_ID for the run (default: 60 + pid mod 40)')
+                        help='ROS_DOMAIN_ID of the run (default: the exported ROS_DOMAIN_ID, '
+                        'which env.sh sets to 42 unless exported; without one, 60 + pid mod 40)')
     parser.add_argument('--no-compare', action='store_true',
                         help='skip the in-process flight and the deviation check')
     parser.add_argument('--stall-timeout', type=float, default=30.0,
@@ -426,9 +462,7 @@ def _main(args) -> int:
     config_dir = args.config_dir
     if not config_dir.is_dir():
         raise JobError(f'config folder {config_dir} does not exist')
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise JobError(f'--domain-id {args.domain_id}: ROS_DOMAIN_ID must be 0-232 '
-                       '(Fast DDS maps it to UDP ports)')
+    domain = command_line.ros_domain_id(args.domain_id, fallback=60 + os.getpid() % 40)
     if not 1 <= args.live_port <= 65535:
         raise JobError(f'--live-port {args.live_port}: a TCP port is 1-65535')
     if args.slow_motion is not None and not (args.live and 0.0 < args.slow_motion <= 1.0):
@@ -456,7 +490,6 @@ def _main(args) -> int:
     except OSError as error:
         raise JobError(f'cannot create the run folder {run_dir}: {error.strerror}; '
                        'pass --out with a writable folder') from None
-    domain = args.domain_id if args.domain_id is not None else 60 + os.getpid() % 40
     print(f'run folder: {run_dir}  (ROS_DOMAIN_ID={domain})', flush=True)
     wall, reached, terminal = fly_over_ros(scenario, scenario_file, config_dir, run_dir,
                                            domain, args.stall_timeout, live)
@@ -467,7 +500,7 @@ def _main(args) -> int:
     summary = {'scenario': scenario.name, 'scenario_file': str(scenario_file),
                'duration_s': scenario.duration_s, 'simulated_s': reached, 'ros_wall_s': wall,
                'ros_lockstep_rtf': reached / wall,
-               'flight': analyse(ros_log, scenario, run_dir, '')}
+               'flight': analyse(ros_log, scenario, run_dir, '', config_dir)}
     counts_file = run_dir / 'recording' / 'counts.json'
     if counts_file.exists():
         summary['recorded_counts'] = json.loads(counts_file.read_text())
@@ -533,25 +566,39 @@ def controller_settings_from_params_file(path):
         raise JobError(f'{path}: {" ".join(str(error).split())}') from None
 
 
+def window_table(flight: dict) -> list:
+    """The summary's per-window lines: span, mean roll, mean heading rate, altitude gain
+    and the CPG's largest synchronization error (cpg_state), one line per window."""
+    rows = [(name, w) for name, w in flight.items()
+            if isinstance(w, dict) and 'window_s' in w and name != 'final_2s']
+    if not rows:
+        return []
+    width = max(len(name) for name, _ in rows)
+    lines = [f'{"window":<{width}}  {"t [s]":>9}  {"mean roll":>9}  {"yaw rate":>8}  '
+             f'{"alt gain":>8}  CPG sync max |e|']
+    lines.append(f'{"":<{width}}  {"":>9}  {"[deg]":>9}  {"[deg/s]":>8}  {"[m]":>8}  [deg]')
+    for name, w in rows:
+        a, b = w['window_s']
+        sync = w.get('sync_max_abs_deg')
+        lines.append(f'{name:<{width}}  {f"{a:g}-{b:g}":>9}  {w["mean_roll_deg"]:9.1f}  '
+                     f'{w["mean_yaw_rate_deg_s"]:8.1f}  {w["altitude_gain_m"]:+8.2f}  '
+                     + (f'{sync:.3g}' if sync is not None else 'no cpg_state'))
+    return lines
+
+
 def print_summary(summary: dict, run_dir: pathlib.Path) -> None:
     f = summary['flight']
-
-    def get(window, key, default=float('nan')):
-        return (f.get(window) or {}).get(key, default)
     lines = [
         f"scenario {summary['scenario']}: {summary['simulated_s']:.2f} of "
-        f"{summary['duration_s']:.0f} s over ROS in "
+        f"{summary['duration_s']:g} s over ROS in "
         f"{summary['ros_wall_s']:.1f} s wall (real-time factor {summary['ros_lockstep_rtf']:.2f})",
         f"ground contact: {f['ground']['contact']}   non-finite: {not f['nonfinite']['finite']}",
-        f"altitude gain 0-10 s: {get('ascent', 'altitude_gain_m'):.2f} m",
-        f"turn 15-20 s: mean roll {get('turn_steady', 'mean_roll_deg'):.1f} deg, "
-        f"mean yaw rate {get('turn_steady', 'mean_yaw_rate_deg_s'):.1f} deg/s",
     ]
-    sync = [(name, w['window_s'], w['sync_max_abs_deg']) for name, w in f.items()
-             if isinstance(w, dict) and 'sync_max_abs_deg' in w and name != 'final_2s']
-    if sync:
-        lines.append('CPG synchronization residual, max |e| (cpg_state): ' + ', '.join(
-            f'{a:g}-{b:g} s {e:.3g} deg' for _, (a, b), e in sync))
+    lines += window_table(f)
+    missing = f.get('windows_not_reached') or []
+    if missing:
+        lines.append(f"not reached (the flight ended at t = {summary['simulated_s']:.2f} s): "
+                     + ', '.join(missing))
     final = f.get('final') or {}
     if final:
         lines.append(f"final (t = {final.get('t_end_s', float('nan')):.1f} s): roll "

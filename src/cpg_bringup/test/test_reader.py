@@ -173,11 +173,15 @@ def test_writer_refuses_a_used_directory(tmp_path):
     shutil.rmtree(tmp_path / 'x')
 
 
-def test_cache_is_used_and_invalidated(tmp_path):
+def test_cache_is_used_and_invalidated(tmp_path, monkeypatch):
+    monkeypatch.setenv('CPG_CACHE_DIR', str(tmp_path / 'cache'))
     bag = tmp_path / 'c'
     write_bag(bag, n=20)
+    before = sorted(p.name for p in bag.iterdir())
     first = load(bag)
-    assert (bag / '.reader_cache.pkl').is_file()
+    # the decoded tables are kept in the cache folder, the recording is left as written
+    assert len(list((tmp_path / 'cache').glob('*.pkl.zst'))) == 1
+    assert sorted(p.name for p in bag.iterdir()) == before
     again = load(bag)
     np.testing.assert_array_equal(again['/odom']['pose.pose.position.x'],
                                   first['/odom']['pose.pose.position.x'])

@@ -15,13 +15,16 @@
 
 The last three run their own flights in-process (paper_runs.py) unless given a
 source; SOURCE is one of: --npz FILE (FlightLog.save_npz), --recording PATH (a
-recording, through cpg_bringup.flightlog.from_recording), --scenario YAML
-[--duration S] (the in-process closed loop, with a progress bar), --demo (a
-synthetic log with known answers, see analysis/synthetic.py).
+recording, through cpg_bringup.flightlog.from_recording), --scenario NAME|YAML
+[--duration S] [--config-dir DIR] (flown in one process from the config files, as
+make run's in-process flight, with a progress bar), --demo (a synthetic log with
+known answers, see analysis/synthetic.py). Outputs go to runs/analysis/<command>/
+of the workspace unless --out says otherwise.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -29,6 +32,7 @@ import sys
 
 import numpy as np
 
+from ..command_line import default_out
 from ..flightlog import FlightLog
 from . import slow_dynamics as sd
 
@@ -57,10 +61,13 @@ def _add_source(p: argparse.ArgumentParser) -> None:
     x = g.add_mutually_exclusive_group(required=True)
     x.add_argument('--npz', type=Path, help='a FlightLog saved with FlightLog.save_npz')
     x.add_argument('--recording', type=Path, help='a recording (bag directory or .mcap)')
-    x.add_argument('--scenario', type=Path, help='fly this scenario YAML in-process')
+    x.add_argument('--scenario', help='fly this scenario in-process from config/, as make run '
+                   'does: a name in config/scenarios/ or a YAML file')
     x.add_argument('--demo', action='store_true', help='a synthetic flight (known answers)')
     g.add_argument('--duration', type=float, default=None,
                    help='with --scenario: simulated seconds (default the scenario\'s)')
+    g.add_argument('--config-dir', type=Path, default=None,
+                   help='with --scenario: the config folder (default: found, as make run)')
     g.add_argument('--save-npz', type=Path, default=None,
                    help='also save the loaded/flown FlightLog here')
 
@@ -76,26 +83,41 @@ def load_log(args) -> FlightLog:
             raise SystemExit('cpg_analysis: this build has no recording -> FlightLog '
                              'converter (cpg_bringup.flightlog.from_recording); use --npz') \
                 from None
-        log = from_recording(args.recording)
-    elif args.scenario is not None:
-        from cpg_controller.scenario import load_scenario
-
-        from ..closed_loop import ClosedLoop
-        from .progress import ProgressBar
-        scenario = load_scenario(args.scenario)
-        duration = args.duration if args.duration is not None else scenario.duration_s
-        bar = ProgressBar(total=duration, desc=scenario.name, unit='s sim')
         try:
-            log = ClosedLoop(scenario).run(duration, progress=bar)
-            bar.set(log.t[-1] if len(log.t) else 0.0)
-        finally:
-            bar.close()
+            log = from_recording(args.recording)
+        except (FileNotFoundError, ValueError) as error:
+            raise SystemExit(f'cpg_analysis: --recording {args.recording}: '
+                             f'{" ".join(str(error).split())}') from None
+    elif args.scenario is not None:
+        log = _fly_scenario(args)
     else:
         from .synthetic import synthetic_flight
         log = synthetic_flight()
     if getattr(args, 'save_npz', None) is not None:
         args.save_npz.parent.mkdir(parents=True, exist_ok=True)
         log.save_npz(args.save_npz)
+    return log
+
+
+def _fly_scenario(args) -> FlightLog:
+    """--scenario NAME|FILE flown in one process from the config files, as make run's
+    in-process flight (--duration shortens it)."""
+    from cpg_controller.scenario import load_scenario
+
+    from ..command_line import UnknownScenario, scenario_path
+    from . import paper_runs as pr
+    try:
+        config_dir = getattr(args, 'config_dir', None) or pr.default_config_dir()
+        scenario = load_scenario(scenario_path(args.scenario, config_dir))
+    except (UnknownScenario, FileNotFoundError, ValueError) as error:
+        raise SystemExit(f'cpg_analysis: --scenario: {" ".join(str(error).split())}') from None
+    if args.duration is not None:
+        if not args.duration > 0.0:
+            raise SystemExit(f'cpg_analysis: --duration {args.duration:g}: give a positive '
+                             'number of simulated seconds')
+        scenario = dataclasses.replace(scenario, duration_s=float(args.duration))
+    from ..main_job import fly_in_process
+    log, _ = fly_in_process(scenario, Path(config_dir))
     return log
 
 
@@ -440,7 +462,8 @@ def _add_optional_source(p: argparse.ArgumentParser) -> None:
     x = g.add_mutually_exclusive_group()
     x.add_argument('--npz', type=Path, help='a FlightLog saved with FlightLog.save_npz')
     x.add_argument('--recording', type=Path, help='a recording (bag directory or .mcap)')
-    x.add_argument('--scenario', type=Path, help='fly this scenario YAML in-process')
+    x.add_argument('--scenario', help='fly this scenario in-process from config/: a name in '
+                   'config/scenarios/ or a YAML file')
     g.add_argument('--event', nargs='+', default=None,
                    help="with a source: the event labels that mark the changes (default: "
                         "labels containing ' step ' or ' ramp '; a ramp's length is read "
@@ -454,7 +477,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest='command', required=True)
     f = sub.add_parser('figures', help='all FlightLog figures as PNGs')
     _add_source(f)
-    f.add_argument('--out', type=Path, default=Path('figures'), help='output directory')
+    f.add_argument('--out', type=Path, default=default_out('analysis', 'figures'),
+                   help='output directory (default runs/analysis/figures)')
     f.add_argument('--only', nargs='+', help='only these figures (by function name)')
     f.set_defaults(func=cmd_figures)
     m = sub.add_parser('metrics', help='summary metrics as JSON (SI and _deg)')
@@ -478,7 +502,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='wingbeat boundaries from the flap joint or the commanded frequency')
     t.add_argument('--r2-min', type=float, default=0.9, help='fits below this R^2 fail')
     t.add_argument('--strict', action='store_true', help='exit 1 if any fit failed')
-    t.add_argument('--out', type=Path, default=Path('figures'), help='output directory')
+    t.add_argument('--out', type=Path, default=default_out('analysis', 'fit'),
+                   help='output directory (default runs/analysis/fit)')
     t.set_defaults(func=cmd_fit)
     s = sub.add_parser('spectra', help='steady-state means and FFT peaks before/after a change')
     _add_source(s)
@@ -505,7 +530,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="measure the flap joints' /joint_commands of this recording instead")
     c.add_argument('--t0', type=float, default=None, help='with --recording: window start [s]')
     c.add_argument('--t1', type=float, default=None, help='with --recording: window end [s]')
-    c.add_argument('--out', type=Path, default=Path('figures'), help='output directory')
+    c.add_argument('--out', type=Path, default=default_out('analysis', 'split_cycle'),
+                   help='output directory (default runs/analysis/split_cycle)')
     c.set_defaults(func=cmd_split_cycle)
 
     d = sub.add_parser('slow-dynamics',
@@ -531,7 +557,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument('--config-dir', type=Path, default=None, help='config/ (default: found)')
     d.add_argument('--save-npz', type=Path, default=None, help='also save the FlightLog here')
     d.add_argument('--strict', action='store_true', help='exit 1 if any fit failed')
-    d.add_argument('--out', type=Path, default=Path('figures'), help='output directory')
+    d.add_argument('--out', type=Path, default=default_out('analysis', 'slow_dynamics'),
+                   help='output directory (default runs/analysis/slow_dynamics)')
     d.set_defaults(func=cmd_slow_dynamics)
 
     w = sub.add_parser('sweep-bias', help='Fig. 9: eigenvalues and steady states vs Delta_0')
@@ -553,8 +580,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument('--config-dir', type=Path, default=None, help='config/ (default: found)')
     w.add_argument('--no-progress', action='store_true', help='no progress bar')
     w.add_argument('--strict', action='store_true', help='exit 1 if any fit failed')
-    w.add_argument('--out', type=Path, default=Path('figures'),
-                   help='output directory (the cache in OUT/cache)')
+    w.add_argument('--out', type=Path, default=default_out('analysis', 'sweep_bias'),
+                   help='output directory, the cache in OUT/cache (default '
+                        'runs/analysis/sweep_bias)')
     w.set_defaults(func=cmd_sweep_bias)
     return p
 

@@ -149,7 +149,8 @@ def mcap_files(path) -> List[Path]:
     if path.is_file():
         return [path]
     if not path.is_dir():
-        raise FileNotFoundError(f'no recording at {path} (expected a bag directory or .mcap)')
+        raise FileNotFoundError(f'no recording at {path}: give a bag folder (metadata.yaml and '
+                                '*.mcap, such as runs/<run>/recording) or an .mcap file')
     meta = path / 'metadata.yaml'
     files: List[Path] = []
     if meta.is_file():
@@ -163,7 +164,10 @@ def mcap_files(path) -> List[Path]:
     if not files:
         files = sorted(path.glob('*.mcap'), key=_split_index)
     if not files:
-        raise FileNotFoundError(f'no .mcap file in {path}')
+        hint = (f'the run folder\'s bag is {path / "recording"}' if (path / 'recording').is_dir()
+                else 'give a bag folder (metadata.yaml and *.mcap, such as '
+                     'runs/<run>/recording) or an .mcap file')
+        raise FileNotFoundError(f'no .mcap file in {path}; {hint}')
     return files
 
 
@@ -394,9 +398,28 @@ def _aligned(vals, rows, names_key) -> Tuple[Optional[np.ndarray], List[str]]:
 CACHE_VERSION = 1
 
 
+CACHE_KEEP = 16      # decoded recordings kept in the cache folder (the newest)
+
+
+def cache_dir() -> Path:
+    """Where decoded recordings are cached: `$CPG_CACHE_DIR`, else
+    `$XDG_CACHE_HOME/cpg_flight/recordings` (`~/.cache/...`). Never inside a recording."""
+    if os.environ.get('CPG_CACHE_DIR'):
+        return Path(os.environ['CPG_CACHE_DIR'])
+    base = os.environ.get('XDG_CACHE_HOME') or str(Path.home() / '.cache')
+    return Path(base) / 'cpg_flight' / 'recordings'
+
+
 def _cache_path(path: Path) -> Path:
-    return (path / '.reader_cache.pkl') if path.is_dir() else path.with_name(
-        path.name + '.reader_cache.pkl')
+    import hashlib
+    name = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:20]
+    return cache_dir() / f'{name}.pkl.zst'
+
+
+def _prune_cache(folder: Path, keep: int = CACHE_KEEP) -> None:
+    entries = sorted(folder.glob('*.pkl.zst'), key=lambda f: f.stat().st_mtime, reverse=True)
+    for old in entries[keep:]:
+        old.unlink(missing_ok=True)
 
 
 def _cache_key(path: Path):
@@ -410,9 +433,9 @@ def load(path, topics: Optional[Iterable[str]] = None, cache: bool = True
 
     :param path: a bag directory (``metadata.yaml`` + ``*_N.mcap``) or one ``.mcap`` file.
     :param topics: topics to load (default: all).
-    :param cache: keep the decoded tables of the whole recording in
-        ``<bag>/.reader_cache.pkl`` (beside a lone ``.mcap`` file:
-        ``<file>.reader_cache.pkl``), valid while the MCAP files keep their size and
+    :param cache: keep the decoded tables of the whole recording in the cache folder
+        (`cache_dir()`, one file per recording path, the newest CACHE_KEEP kept; nothing
+        is written into the recording), valid while the MCAP files keep their size and
         modification time; a later ``load`` of the same recording then takes a
         fraction of a second. Decoding is about 60 us per message.
     """
@@ -435,12 +458,14 @@ def load(path, topics: Optional[Iterable[str]] = None, cache: bool = True
         if wanted is None:
             tables = _load(path, None)
             try:
+                cpath.parent.mkdir(parents=True, exist_ok=True)
                 tmp = cpath.with_name(cpath.name + f'.{os.getpid()}.tmp')
                 import zstandard
                 blob = pickle.dumps((key, tables), protocol=pickle.HIGHEST_PROTOCOL)
                 tmp.write_bytes(zstandard.ZstdCompressor(level=3).compress(blob))
                 os.replace(tmp, cpath)
-            except OSError:  # a read-only recording: no cache, no harm
+                _prune_cache(cpath.parent)
+            except OSError:  # no writable cache folder: no cache, no harm
                 pass
             return tables
     return _load(path, wanted)
