@@ -28,6 +28,7 @@ Run:  python -m cpg_bringup.gains.floquet_design [--turn [--roll-deg 40 --yaw-ra
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import time
 
@@ -80,8 +81,13 @@ def design(base: ControllerSettings, names: tuple, x0, z0=None, maxfev: int = 15
     P = P or LoopMap(base)
     z_start = P.settle(beats=60) if z0 is None else np.asarray(z0, float)
     memo = {'z': z_start}
+    t0 = time.time()
+    count = [0]
 
     def cost(g):
+        count[0] += 1
+        if count[0] % 10 == 0:
+            log(f'  {count[0]} of at most {maxfev} evaluations, {time.time() - t0:.0f} s')
         P.settings = base.replace(**dict(zip(names, map(float, g))))
         z = orbit(P, memo['z'], settle=settle, newton=False)
         if z is None or abs(z[3]) > 1.4 or z[0] < 0.5:
@@ -91,14 +97,18 @@ def design(base: ControllerSettings, names: tuple, x0, z0=None, maxfev: int = 15
             memo['z'] = z
         return r
 
-    t0 = time.time()
     r0 = cost(np.asarray(x0, float))
-    log(f'start {dict(zip(names, np.round(x0, 4)))}: radius {r0:.4f} ({time.time() - t0:.1f} s)')
+    log(f'start {_gains(names, x0)}: radius {r0:.4f} ({time.time() - t0:.1f} s)')
     res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
                    options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
     best = base.replace(**dict(zip(names, map(float, res.x))))
-    log(f'best {dict(zip(names, np.round(res.x, 4)))}: radius {res.fun:.4f}')
+    log(f'best {_gains(names, res.x)}: radius {res.fun:.4f}')
     return best, float(res.fun), memo['z'], r0
+
+
+def _gains(names, values) -> str:
+    """'k_r 0.0499, k_phi -1.133, ...' (plain numbers, 4 significant digits)."""
+    return ', '.join(f'{k} {float(v):.4g}' for k, v in zip(names, values))
 
 
 def yaw_rate(z: np.ndarray) -> float:
@@ -219,16 +229,16 @@ def design_turn(base: ControllerSettings, names: tuple, x0, xt0: np.ndarray, rol
         if r < 1.0:
             memo['x'] = x
         if count[0] % 10 == 0:
-            log(f'  {count[0]} evaluations, {time.time() - t0:.0f} s: '
-                f'{dict(zip(names, np.round(g, 4)))} radius {r:.4f}')
+            log(f'  {count[0]} of at most {maxfev} evaluations, {time.time() - t0:.0f} s: '
+                f'{_gains(names, g)} radius {r:.4f}')
         return r
 
     r0 = cost(np.asarray(x0, float))
-    log(f'start {dict(zip(names, np.round(x0, 4)))}: radius {r0:.4f}')
+    log(f'start {_gains(names, x0)}: radius {r0:.4f}')
     res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
                    options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
     best = base.replace(**dict(zip(names, map(float, res.x))))
-    log(f'best {dict(zip(names, np.round(res.x, 4)))}: radius {res.fun:.4f}')
+    log(f'best {_gains(names, res.x)}: radius {res.fun:.4f}')
     return best, res.fun, memo['x']
 
 
@@ -252,15 +262,19 @@ def main(argv=None):
     ap.add_argument('--maxfev', type=int, default=150)
     a = ap.parse_args(argv)
     base = ControllerSettings.from_mapping(SLOW_TRIM)
+    log = functools.partial(print, flush=True)
     if not a.turn:
+        log('settling the straight orbit (60 beats)')
         P = LoopMap(base)
         z = P.settle(beats=60)
-        print('straight orbit (no lateral gains):', describe(z), flush=True)
+        log('straight orbit (no lateral gains):', describe(z))
         r, mu = radius(P, z)
-        print('radius', round(r, 4), 'largest', np.round(mu[:4], 4), flush=True)
+        log(f'radius {r:.4f}, largest |mu| '
+            + ', '.join(f'{abs(m):.4f}' for m in mu[:4]))
         best, r, z, _ = design(base, LATERAL, [0.02, -0.75, 0.004, 0.03, 0.002], z0=z,
-                               maxfev=a.maxfev, P=P)
-        print({k: v for k, v in to_people(best).items() if k in LATERAL}, 'radius', r)
+                               maxfev=a.maxfev, P=P, log=log)
+        people = to_people(best)
+        log(f'{_gains(LATERAL, [people[k] for k in LATERAL])}: radius {r:.4f}')
         return
     base = ControllerSettings.from_mapping(dict(STRAIGHT_GAINS, yaw_damping=not a.no_yaw_damping),
                                            base=base)
@@ -269,18 +283,20 @@ def main(argv=None):
     # Newton from straight flight converges with the heading rate taken at the section
     # (the beat start); the mean over the beat, the flight's figure, is printed too.
     kind = 'section_heading_rate'
-    path = continuation(P, base, roll, rate, steps=a.steps, rate_kind=kind)
+    log(f'continuation from straight flight to the turn in {a.steps} steps')
+    path = continuation(P, base, roll, rate, steps=a.steps, rate_kind=kind, log=log)
     if not path or path[-1][0] < 1.0:
         print('no turn orbit with the straight gains')
         return
     xt = path[-1][1]
     best, r, xt = design_turn(base, LATERAL, [STRAIGHT_GAINS[k] for k in LATERAL], xt, roll,
-                              rate, maxfev=a.maxfev, rate_kind=kind)
+                              rate, maxfev=a.maxfev, rate_kind=kind, log=log)
     P = LoopMap(best)
     x, res = turn_orbit(P, best, roll, rate, xt, rate_kind=kind)
     r, mu = radius(P, x[:P.size])
     P(x[:P.size])
-    print({k: round(v, 4) for k, v in to_people(best).items() if k in LATERAL})
+    people = to_people(best)
+    print(_gains(LATERAL, [people[k] for k in LATERAL]))
     print(f'mean heading rate over the beat {math.degrees(beat_heading_rate(P)):.1f} deg/s')
     print(f'turn orbit: roll_ref {math.degrees(x[-2]):.2f} deg, asym_delta '
           f'{math.degrees(x[-1]):.2f} deg, {describe(x[:P.size])}, radius {r:.4f}, '

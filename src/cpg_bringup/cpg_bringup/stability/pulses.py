@@ -25,7 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis.progress import ProgressBar
 from ..closed_loop import _Recorder
+from ..command_line import scenario_path, UnknownScenario
 from ..gains.flight_metrics import build_loop, config_dir, load_scenario_data
 
 AXES = {'roll': 0, 'pitch': 1, 'yaw': 2}
@@ -43,9 +45,10 @@ class PulseResult:
 
 
 def fly_with_pulse(scenario_data: dict, axis: int, torque_nm: float, t_s: float,
-                   duration_s: float, until_s: float | None = None, cfg=None):
+                   duration_s: float, until_s: float | None = None, cfg=None, progress=None):
     """The FlightLog of the scenario with the torque `torque_nm` about body `axis` held
-    over [t_s, t_s + duration_s) (0: the undisturbed flight)."""
+    over [t_s, t_s + duration_s) (0: the undisturbed flight). progress(t): called with the
+    simulated time once per control tick."""
     loop = build_loop(scenario_data, cfg=cfg)
     end = until_s if until_s is not None else loop.scenario.duration_s
     rec = _Recorder(loop)
@@ -55,6 +58,8 @@ def fly_with_pulse(scenario_data: dict, axis: int, torque_nm: float, t_s: float,
         torque[axis] = torque_nm if t_s <= loop.t + 1e-9 < t_s + duration_s else 0.0
         loop.sim.set_disturbance(torque_b=tuple(torque))
         rec.tick(loop, loop.step_tick())
+        if progress is not None:
+            progress(loop.t)
         if loop.event is not None:
             break
     return rec.log(loop)
@@ -91,24 +96,46 @@ def main(argv=None) -> int:
     if a.duration_s <= 0.0:
         ap.error('--duration-s must be > 0')
     cfg = config_dir()
-    path = a.scenario if a.scenario.endswith('.yaml') else cfg / 'scenarios' / f'{a.scenario}.yaml'
-    data = load_scenario_data(path)
+    try:
+        data = load_scenario_data(scenario_path(a.scenario, cfg))
+    except UnknownScenario as error:
+        ap.error(str(error))
     axis = AXES[a.axis]
-    i_axis = float(build_loop(data, cfg=cfg).sim.config.vehicle.inertia[axis, axis])
-    reference = fly_with_pulse(data, axis, 0.0, a.t, a.duration_s, cfg=cfg)
+    loop = build_loop(data, cfg=cfg)
+    i_axis = float(loop.sim.config.vehicle.inertia[axis, axis])
+    # One bar over every flight: the undisturbed one, then one per kick.
+    flight_s = loop.scenario.duration_s
+    bar = ProgressBar(total=flight_s * (1 + len(a.kicks_deg_s)), unit='s sim',
+                      desc=f'{a.axis} pulses on {loop.scenario.name}')
+    done = [0.0]
+
+    def progress(t):
+        bar.set(done[0] + t)
+
+    def flown(log):
+        done[0] += flight_s
+        bar.set(done[0])
+        return log
+    reference = flown(fly_with_pulse(data, axis, 0.0, a.t, a.duration_s, cfg=cfg,
+                                     progress=progress))
     if reference.termination:
+        bar.close()
         print(f'the undisturbed flight does not fly: {reference.termination}')
         return 1
     results = []
     for kick in a.kicks_deg_s:
         torque = math.radians(kick) * i_axis / a.duration_s
-        r = classify(fly_with_pulse(data, axis, torque, a.t, a.duration_s, cfg=cfg), reference,
-                     a.axis, kick, a.tol_deg, a.tol_rate_deg_s)
+        r = classify(flown(fly_with_pulse(data, axis, torque, a.t, a.duration_s, cfg=cfg,
+                                          progress=progress)),
+                     reference, a.axis, kick, a.tol_deg, a.tol_rate_deg_s)
         results.append(r)
+        if bar.tty:                      # the result line replaces the bar's
+            bar.stream.write('\r\x1b[K')
         print(f'{a.axis} kick {kick:+7.1f} deg/s ({torque:+.4f} N m for {a.duration_s:g} s at '
               f'{a.t:g} s): {r.outcome} (end {r.t_end_s:.2f} s, roll gap {r.roll_gap_deg:.2f} '
               f'deg, rate gap {r.rate_gap_deg_s:.1f} deg/s, sync max {r.sync_max_deg:.2g} deg)',
               flush=True)
+    bar.close()
     print(json.dumps([r.__dict__ for r in results]))
     return 0
 

@@ -270,19 +270,30 @@ def grid(params_file=None, fold_amps=(10.0, 20.0, 30.0), fold_offsets=(-135.0, -
             for a in fold_amps for o in fold_offsets for d in delta0s for f in freqs]
 
 
+def _fmt(d: dict) -> str:
+    """'key value, ...' of a flat dict, numbers to 4 significant digits (for the log)."""
+    def one(v):
+        if isinstance(v, (bool, str)) or v is None:
+            return str(v) if v not in ('', None) else '-'
+        return f'{float(v):.4g}'
+    return ', '.join(f'{k} {one(v)}' for k, v in d.items())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--out', required=True)
+    ap.add_argument('--out', default=None,
+                    help='output folder (default runs/two_segment of the workspace)')
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--maxfev', type=int, default=40, help='lateral redesign evaluations')
     ap.add_argument('--duration', type=float, default=30.0)
     a = ap.parse_args(argv)
-    out = Path(a.out)
+    from ..command_line import default_out
+    out = Path(a.out) if a.out else default_out('two_segment')
     out.mkdir(parents=True, exist_ok=True)
     report = {'fold_upstroke_share': {str(o): fold_timing(30.0, o)
                                       for o in (-135.0, -90.0, -45.0, 90.0)}}
-    print('share of |fold| on the upstroke by Delta_fold:', report['fold_upstroke_share'],
-          flush=True)
+    print('share of |fold| on the upstroke by Delta_fold:',
+          _fmt(report['fold_upstroke_share']), flush=True)
     # Reference: the rigid wing's radius with the same machinery.
     from ..gains.floquet_design import radius
     P0 = LoopMap(base_settings())
@@ -336,13 +347,13 @@ def main(argv=None):
     for kick in (2.0, 5.0, 10.0):
         lg, summary = fly_from_orbit(P, z, a.duration, kick)
         report['flights_from_orbit'][str(kick)] = summary
-        print(f'{a.duration:.0f}-s flight from the orbit, roll kick {kick} deg:', summary,
+        print(f'{a.duration:.0f}-s flight from the orbit, roll kick {kick} deg:', _fmt(summary),
               flush=True)
         if kick == 5.0:
             log = lg
     _, summary = fly(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration, 0.0)
     report['flight_from_launch'] = summary
-    print('flight from the vehicle.yaml launch state:', summary, flush=True)
+    print('flight from the vehicle.yaml launch state:', _fmt(summary), flush=True)
     log.save_npz(str(out / 'two_segment_flight.npz'))
     from ..analysis.figures import wingtip
     root = np.array(jointed_vehicle().vehicle.wing.root_offset_m)
@@ -350,14 +361,14 @@ def main(argv=None):
             title=f"Two-segment wing, fold {2 * best['fold_amp_deg']:.0f} deg deep on the "
                   f"upstroke, radius {final['radius']:.3f}")
     report['stroke_paths'] = stroke_paths(log, root)
-    print('tip paths, last second (5-deg kick):', report['stroke_paths'], flush=True)
+    print('tip paths, last second (5-deg kick):', _fmt(report['stroke_paths']), flush=True)
 
     # The same fold in near-level flight, with its multipliers, flights and Fig. 10.
     sl = near_level_settings(best['frequency_hz'])
     Pl = jointed_map(sl, best['fold_amp_deg'], best['fold_offset_deg'])
     level = analyse(Pl)
     report['near_level'] = {'settings': NEAR_LEVEL, 'orbit': level, 'flights_from_orbit': {}}
-    print(f"near-level {NEAR_LEVEL}: radius {level['radius']:.4f} |mu| "
+    print(f"near-level {_fmt(NEAR_LEVEL)}: radius {level['radius']:.4f} |mu| "
           f"{np.round(level.get('multipliers_abs', []), 4)}", flush=True)
     if level['radius'] < 5.0:
         zl = Pl.initial_guess()
@@ -366,11 +377,11 @@ def main(argv=None):
         for kick in (2.0, 5.0):
             lg, summary = fly_from_orbit(Pl, zl, a.duration, kick)
             report['near_level']['flights_from_orbit'][str(kick)] = summary
-            print(f'near-level {a.duration:.0f}-s flight, roll kick {kick} deg:', summary,
+            print(f'near-level {a.duration:.0f}-s flight, roll kick {kick} deg:', _fmt(summary),
                   flush=True)
         report['near_level']['stroke_paths'] = stroke_paths(lg, root)
         print('near-level tip paths, last second (5-deg kick):',
-              report['near_level']['stroke_paths'], flush=True)
+              _fmt(report['near_level']['stroke_paths']), flush=True)
         wingtip(lg, out / 'two_segment_wingtip_level.png', shoulder_body=root,
                 title=f"Two-segment wing in near-level flight (climb "
                       f"{summary['last5s_climb_m_s']:.2f} m/s), radius {level['radius']:.3f}")
