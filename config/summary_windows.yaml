@@ -14,3 +14,15 @@ paper_flight: &paper_flight
   turn_steady: [15.0, 20.0]
   recovery: [20.0, 30.0]
 paper_flight_eq19: *paper_flight
+# Straight flight handed over from Eq. 19 to per-beat feedback at 2 s, the per-tick laws
+# ramped out over 2-2.55 s; a longitudinal push from 8 s and a lateral push from 14 s.
+beat_feedback_straight:
+  eq19: [0.0, 2.0]
+  handover: [2.0, 2.55]
+  settling: [2.55, 3.0]
+  held: [3.0, 8.0]
+  longitudinal_push: [8.0, 14.0]
+  lateral_push: [14.0, 17.0]
+  recovery: [17.0, 20.0]
+  after_handover: [2.55, 20.0]
+  from_3s: [3.0, 20.0]
