@@ -359,8 +359,8 @@ def test_case8_oversized_messages_are_refused_before_work_and_reports_are_period
 
 
 def test_a_parameter_whose_check_would_raise_is_refused_with_the_reason(stack):
-    """A denormal publish rate made the simulator's check divide by zero inside the
-    SetParameters service (found by the fuzz suite): now a refusal with the reason."""
+    """A denormal publish rate would make the simulator's check divide by zero inside the
+    SetParameters service: it is refused with the reason."""
     s = stack(217, FlightSimNode, pacing='lockstep')
     for name, value in (('odom_rate_hz', 5e-324), ('wrench_rate_hz', 1e-310)):
         r = s.node.set_parameters([Parameter(name, value=value)])[0]

@@ -110,7 +110,7 @@ def test_cpg_synchronized_while_the_offsets_vary():
 def test_a_different_start_flies_the_same_turn(du, dpitch_deg):
     """Not calibrated to its own start: 0.2 m/s slower, or 2 deg more pitched, the flight
     still turns at 30-50 deg, recovers, and its CPG stays synchronized (the controller's
-    phase estimate no longer depends on the glide's history, docs/beat_feedback.md)."""
+    phase estimate does not depend on the glide's history, docs/beat_feedback.md)."""
     data = yaml.safe_load((CONFIG / 'scenarios' / 'paper_flight.yaml').read_text())
     ini = data['initial_state']
     v = np.array(ini['velocity_body_m_s'], float)
