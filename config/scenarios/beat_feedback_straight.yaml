@@ -7,7 +7,7 @@
 # within 0.2 deg.
 name: beat_feedback_straight
 duration_s: 20.0
-# Near the straight orbit of the committed Eq. 19 gains (config/flight_controller.yaml),
+# Near the straight orbit of the Eq. 19 gains of config/flight_controller.yaml,
 # rolled 5 deg, so that the lateral loop has something to do.
 initial_state:
   position_ned_m: [0.0, 0.0, -100.0]
