@@ -518,7 +518,9 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--speeds', type=float, nargs='+', default=[4, 5, 6, 7, 8],
                     help='target forward speeds [m/s]')
-    ap.add_argument('--out', default='runs/trim', help='output folder (trim.json, trim.png)')
+    ap.add_argument('--out', default=None,
+                    help='output folder, trim.json and trim.png (default runs/trim of the '
+                         'workspace)')
     ap.add_argument('--config', default=None, help='flight_controller.yaml (default: config/)')
     ap.add_argument('--guess', type=float, nargs=2, default=START_GUESS,
                     metavar=('F_HZ', 'DELTA0_DEG'), help='start of the continuation')
@@ -527,7 +529,8 @@ def main(argv=None) -> int:
                     help='fly each trim in the main loop (10 ms control) and print its means')
     args = ap.parse_args(argv)
     base = default_settings(args.config)
-    out = pathlib.Path(args.out)
+    from .command_line import default_out
+    out = pathlib.Path(args.out) if args.out else default_out('trim')
     out.mkdir(parents=True, exist_ok=True)
     print(f'trim: K = {base.k_theta:g} rad/rad, K_q = {base.k_q:g} rad/(rad/s), speeds '
           f'{args.speeds} m/s', flush=True)

@@ -319,13 +319,15 @@ def main(argv=None) -> int:
     ap.add_argument('--size', type=float, default=1e-3,
                     help='size of the check perturbation (2-norm of dz)')
     ap.add_argument('--config', default=None, help='flight_controller.yaml (default config/)')
-    ap.add_argument('--out', default='runs/floquet')
+    ap.add_argument('--out', default=None,
+                    help='output directory (default runs/floquet of the workspace)')
     ap.add_argument('--no-appendix-a', action='store_true')
     args = ap.parse_args(argv)
     if args.gain and not args.values:
         ap.error('--gain needs --values')
     base = default_settings(args.config)
-    out = pathlib.Path(args.out)
+    from ..command_line import default_out
+    out = pathlib.Path(args.out) if args.out else default_out('floquet')
     out.mkdir(parents=True, exist_ok=True)
 
     def log(m):

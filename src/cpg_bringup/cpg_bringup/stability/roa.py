@@ -229,7 +229,8 @@ def plot(study: dict, path) -> Path:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--out', required=True, help='output directory')
+    ap.add_argument('--out', default=None,
+                    help='output directory (default runs/roa of the workspace)')
     ap.add_argument('--n', type=int, default=200, help='number of initial conditions')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--workers', type=int, default=2)
@@ -242,7 +243,8 @@ def main(argv=None):
     ap.add_argument('--tol', type=float, default=0.1, help='convergence distance')
     ap.add_argument('--params-file', default=None, help='flight_controller.yaml')
     a = ap.parse_args(argv)
-    out = Path(a.out)
+    from ..command_line import default_out
+    out = Path(a.out) if a.out else default_out('roa')
     out.mkdir(parents=True, exist_ok=True)
     study = run(tuple(a.axes), a.n, a.seed, a.beats, a.tol, a.workers, out / 'cache',
                 [a.range_a, a.range_b], a.params_file)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import sys
 from typing import Dict, Tuple
 
 import numpy as np
@@ -154,12 +155,16 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('recording', type=pathlib.Path, help='a bag folder or .mcap file')
     parser.add_argument('--t', type=float, default=17.0, help='simulated time [s]')
-    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('vehicle.png'))
+    parser.add_argument('--out', type=pathlib.Path, default=None,
+                        help='the PNG to write (default runs/vehicle.png of the workspace)')
     args = parser.parse_args(argv)
+    if args.out is None:
+        from ..command_line import default_out
+        args.out = default_out('vehicle.png')
     try:
         info = render(args.recording, args.t, args.out)
     except (ValueError, OSError) as exc:
-        print(f'render: {exc}')
+        print(f'render: {exc}', file=sys.stderr)
         return 2
     print(f'wrote {info["out"]}: the vehicle at t = {info["t_s"]:.3f} s, {info["links"]} '
           f'links, {info["faces"]} faces')
