@@ -28,8 +28,8 @@ __all__ = ['load_tf', 'render']
 def load_tf(recording) -> Tuple[str, np.ndarray, list]:
     """(URDF text, stamps [s] (N,), per stamp {child: (parent, t, q)}) from a recording."""
     from mcap_ros2.reader import read_ros2_messages
-    files = sorted(pathlib.Path(recording).glob('*.mcap')) if pathlib.Path(
-        recording).is_dir() else [pathlib.Path(recording)]
+    from ..recording.reader import mcap_files
+    files = mcap_files(pathlib.Path(recording))  # FileNotFoundError saying what to give
     urdf, stamps, frames_ = None, [], []
     for f in files:
         for m in read_ros2_messages(str(f), topics=['/robot_description', '/tf']):
