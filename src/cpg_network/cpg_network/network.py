@@ -21,7 +21,7 @@ at the convergence rate, as Eq. (1)'s u would, but the oscillator itself is not
 touched. Shifting x_i1 instead (u continuous through x) would turn every bias change
 into a phase kick of that oscillator alone: a synchronization error of the size of
 the change (23 deg at the glide's bias steps), and, while gliding at the rest radius
-(it was 1e-9 rho), a phase set by the bias history instead of by omega, so that flapping
+(small, such as 1e-9 rho), a phase set by the bias history instead of by omega, so that flapping
 would come back at an unpredictable phase (docs/cpg_network.md). Changes of rho,
 omega, sigma, k, lambda, delta and the offsets leave x (so the commands) continuous;
 they change only the right-hand side.
