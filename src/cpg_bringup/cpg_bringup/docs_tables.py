@@ -4,10 +4,12 @@
     python -m cpg_bringup.docs_tables --check         exit 1 if a block differs
     python -m cpg_bringup.docs_tables --import-run runs/<run>        then rewrite
     python -m cpg_bringup.docs_tables --import-slow-dynamics DIR/slow_dynamics.json
+    make bench | tee bench.log; python -m cpg_bringup.docs_tables --import-bench bench.log
 
 The data are in `docs/results/`: `<scenario>.summary.json` (a `make run` summary.json,
-without the recorder's per-topic details) and `slow_dynamics.json` (the fits of
-`python -m cpg_bringup.analysis slow-dynamics`, reduced to what the table shows). A
+without the recorder's per-topic details), `slow_dynamics.json` (the fits of
+`python -m cpg_bringup.analysis slow-dynamics`, reduced to what the table shows) and
+`bench.json` (the JSON line `make bench` prints last). A
 generated block in a Markdown file is
 
     <!-- docs_tables: NAME -->
@@ -146,10 +148,28 @@ def slow_dynamics_fits(root) -> str:
     return text
 
 
+def bench(root) -> str:
+    """`make bench`'s figures, from its JSON line."""
+    b = json.loads((results_dir(root) / 'bench.json').read_text())
+    rows = [('the scenario in one process, real-time factor', f"{b['in_process_rtf']:.2f}"),
+            ('the scenario over ROS (4 processes, lockstep, recorded), real-time factor',
+             f"{b['ros_lockstep_rtf']:.2f}"),
+            ('ROS vs in-process, largest state deviation',
+             f"{b['ros_vs_in_process_max_deviation']:.2g}"),
+            ('the simulator step alone (compiled RK4, 1 ms), CPU', f"{b['sim_step_us']:.2f} us"),
+            ('rclpy ping-pong round trip, median / p99',
+             f"{b['rclpy_roundtrip_us']:.0f} / {b['rclpy_roundtrip_p99_us']:.0f} us")]
+    out = [f"| `make bench` ({b['scenario']}, {b['cpus']} CPUs, Python {b['python']}) | |",
+           '| --- | --- |']
+    out += [f'| {a} | {v} |' for a, v in rows]
+    return '\n'.join(out) + '\n'
+
+
 BLOCKS = {'paper_flight_printout': paper_flight_printout,
           'paper_flight_figures': paper_flight_figures,
           'beat_feedback_straight_windows': beat_feedback_straight_windows,
-          'slow_dynamics_fits': slow_dynamics_fits}
+          'slow_dynamics_fits': slow_dynamics_fits,
+          'bench': bench}
 
 
 def markdown_files(root) -> list:
@@ -199,6 +219,17 @@ def import_slow_dynamics(path: pathlib.Path, root) -> pathlib.Path:
     return out
 
 
+def import_bench(path: pathlib.Path, root) -> pathlib.Path:
+    """The last JSON line of `make bench`'s output (or a file holding only it)."""
+    lines = [x for x in path.read_text().splitlines() if x.startswith('{')]
+    if not lines:
+        raise ValueError(f'{path}: no JSON line; give the output of make bench')
+    out = results_dir(root) / 'bench.json'
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(json.loads(lines[-1]), indent=1) + '\n')
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='python -m cpg_bringup.docs_tables',
                                  description=__doc__.splitlines()[0])
@@ -208,6 +239,8 @@ def main(argv=None) -> int:
                     metavar='RUN', help='a make run folder whose summary.json becomes the data')
     ap.add_argument('--import-slow-dynamics', type=pathlib.Path, default=None, metavar='JSON',
                     help='a slow_dynamics.json (python -m cpg_bringup.analysis slow-dynamics)')
+    ap.add_argument('--import-bench', type=pathlib.Path, default=None, metavar='LOG',
+                    help="make bench's output (its last JSON line becomes the data)")
     ap.add_argument('--root', type=pathlib.Path, default=None,
                     help='the workspace (default: CPG_FLIGHT_ROOT or the current folder)')
     a = ap.parse_args(argv)
@@ -217,6 +250,8 @@ def main(argv=None) -> int:
             print(f'data: {import_run(run, root)}')
         if a.import_slow_dynamics:
             print(f'data: {import_slow_dynamics(a.import_slow_dynamics, root)}')
+        if a.import_bench:
+            print(f'data: {import_bench(a.import_bench, root)}')
         if a.check:
             bad = stale(root)
             for p in bad:
