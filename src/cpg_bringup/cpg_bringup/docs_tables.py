@@ -100,7 +100,8 @@ def beat_feedback_straight_windows(root) -> str:
     window, over ROS (and whether the in-process flight is the same)."""
     s = _summary(root, 'beat_feedback_straight')
     f = s['flight']
-    out = ['| window | t [s] | largest sync error [deg] | mean roll [deg] | largest \\|roll\\| [deg] |',
+    out = ['| window | t [s] | largest sync error [deg] | mean roll [deg] '
+           '| largest \\|roll\\| [deg] |',
            '| --- | --- | --- | --- | --- |']
     for name, w in f.items():
         if not (isinstance(w, dict) and 'window_s' in w) or name == 'final_2s':
