@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import sys
 from typing import Dict, Tuple
 
 import numpy as np
@@ -27,8 +28,8 @@ __all__ = ['load_tf', 'render']
 def load_tf(recording) -> Tuple[str, np.ndarray, list]:
     """(URDF text, stamps [s] (N,), per stamp {child: (parent, t, q)}) from a recording."""
     from mcap_ros2.reader import read_ros2_messages
-    files = sorted(pathlib.Path(recording).glob('*.mcap')) if pathlib.Path(
-        recording).is_dir() else [pathlib.Path(recording)]
+    from ..recording.reader import mcap_files
+    files = mcap_files(pathlib.Path(recording))  # FileNotFoundError saying what to give
     urdf, stamps, frames_ = None, [], []
     for f in files:
         for m in read_ros2_messages(str(f), topics=['/robot_description', '/tf']):
@@ -154,12 +155,16 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('recording', type=pathlib.Path, help='a bag folder or .mcap file')
     parser.add_argument('--t', type=float, default=17.0, help='simulated time [s]')
-    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('vehicle.png'))
+    parser.add_argument('--out', type=pathlib.Path, default=None,
+                        help='the PNG to write (default runs/vehicle.png of the workspace)')
     args = parser.parse_args(argv)
+    if args.out is None:
+        from ..command_line import default_out
+        args.out = default_out('vehicle.png')
     try:
         info = render(args.recording, args.t, args.out)
     except (ValueError, OSError) as exc:
-        print(f'render: {exc}')
+        print(f'render: {exc}', file=sys.stderr)
         return 2
     print(f'wrote {info["out"]}: the vehicle at t = {info["t_s"]:.3f} s, {info["links"]} '
           f'links, {info["faces"]} faces')
