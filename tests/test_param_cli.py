@@ -65,3 +65,21 @@ def test_array_settings_set_and_refused_while_running(controller):
     assert r.stdout.startswith('beat_state_ref = [5.8, 0.0, 0.44, 0.0, 0.36, 0.0, -2.5, 0.0]')
     r = cpg_param('set', 'flight_controller', 'beat_gain', '[1.0, 2.0]')
     assert r.returncode == 1 and 'must be 48 finite numbers' in r.stderr
+
+
+def test_setpoint_parameters_inside_and_outside_the_envelope(controller):
+    """setpoint.* are live parameters; one outside the envelope is refused with its
+    bounds and changes nothing."""
+    r = cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '-45',
+                  'setpoint.airspeed_m_s', '5.6')
+    assert r.returncode == 0, r.stderr
+    r = cpg_param('get', 'flight_controller', 'setpoint.turn_rate_deg_s')
+    assert r.stdout.strip() == 'setpoint.turn_rate_deg_s = -45.0'
+    r = cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '170')
+    assert r.returncode == 1 and 'outside the flight envelope' in r.stderr
+    assert 'turn rate +-' in r.stderr and 'airspeed' in r.stderr
+    r = cpg_param('get', 'flight_controller', 'setpoint.turn_rate_deg_s')
+    assert r.stdout.strip() == 'setpoint.turn_rate_deg_s = -45.0'
+    r = cpg_param('list', 'flight_controller')
+    assert any(line.startswith('setpoint.climb_rate_m_s = ') and 'up positive' in line
+               for line in r.stdout.splitlines())

@@ -231,7 +231,8 @@ class ControllerSettings:
     setpoint_airspeed_accel: float = 1.0   # reference filter: largest d(airspeed)/dt [m/s^2]
     setpoint_climb_accel: float = 1.0      # ... d(climb rate)/dt [m/s^2]
     setpoint_turn_accel: float = _deg(120.0)  # ... d(turn rate)/dt [rad/s^2]
-    setpoint_integral_gain: float = 1.0    # integral action on the tracked quantities [1/s]
+    setpoint_integral_gain: float = 0.5    # integral action on the tracked quantities [1/s]
+    setpoint_integral_delay_s: float = 1.0  # ... from this long after the reference arrives
     setpoint_integral_limit: float = 0.5   # largest |integral| as a fraction of the range
     setpoint_capture_s: float = 3.0    # flapping at full amplitude this long before the handover
     setpoint_handover_s: float = 0.55  # per-tick laws out, design settings in, over this
@@ -281,7 +282,8 @@ class ControllerSettings:
                              '(Eq. 2) to 10 s')
         for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
                      'beat_rate_limit', 'beat_input_limit', 'setpoint_integral_gain',
-                     'setpoint_integral_limit', 'setpoint_capture_s'):
+                     'setpoint_integral_limit', 'setpoint_capture_s',
+                     'setpoint_integral_delay_s'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
         for name in ('setpoint_airspeed_accel', 'setpoint_climb_accel', 'setpoint_turn_accel',

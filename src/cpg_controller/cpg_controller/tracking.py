@@ -9,7 +9,8 @@ envelope's section phase), `SetpointTracker.section`:
    envelope, at most `setpoint_*_accel` per second (the reference filter: a step is
    flown as a sweep through the table's orbits, never as a jump of references);
 3. integrates the tracking error s_ref - measured on each axis whose reference has
-   arrived (conditional integration: no wind-up while the filter moves), at
+   been still for `setpoint_integral_delay_s` (conditional integration: no wind-up
+   while the filter moves or the loop settles after a step), at
    `setpoint_integral_gain` per second, within `setpoint_integral_limit` of each
    axis's range;
 4. looks the references and the gain up at s_ref + integral (trilinear, mirrored for
@@ -50,6 +51,7 @@ class SetpointTracker:
         self._samples = []                        # (t, altitude, yaw, |v|) of recent ticks
         self._last_t = None                       # the last section's time
         self.sections = 0
+        self.still_s = np.zeros(3)                # how long each reference has been still
 
     def tick(self, vs) -> None:
         """Keep the last beat's samples (every control tick)."""
@@ -91,6 +93,10 @@ class SetpointTracker:
                           s.setpoint_turn_accel]) * dt
         self.s_ref = self.s_ref + np.clip(self.commanded - self.s_ref, -limit, limit)
         arrived = np.abs(self.commanded - self.s_ref) < 1e-12
+        # Integrate an axis once its reference has been still for setpoint_integral_delay_s:
+        # the transient after a step is the per-beat loop's, not a steady error.
+        self.still_s = np.where(arrived, self.still_s + dt, 0.0)
+        arrived = self.still_s >= s.setpoint_integral_delay_s
         if measured is not None and s.setpoint_integral_gain > 0.0:
             self.measured = measured
             bound = s.setpoint_integral_limit * self.range

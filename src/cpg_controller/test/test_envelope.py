@@ -100,18 +100,22 @@ def _state(t, speed=5.5, climb=0.0, yaw=0.0):
 
 def test_the_reference_filter_limits_the_setpoint_rate_and_integrates_only_once_arrived():
     env = make()
-    s = ControllerSettings(setpoint_control=True, setpoint_airspeed=5.5,
+    s = ControllerSettings(setpoint_control=True, setpoint_airspeed=5.5, frequency_hz=1 / 0.11,
                            setpoint_climb_rate=0.0, setpoint_turn_rate=math.radians(80.0),
                            setpoint_turn_accel=math.radians(100.0))
     tr = SetpointTracker(env)
     last = np.zeros(CHANNELS)
     beat = 0.11
     refs = []
+    for k in range(-11, 0):            # a beat of straight flight before: where it starts
+        tr.tick(_state(0.01 * k))
     for n in range(40):
         t = n * beat
-        tr.tick(_state(t))
+        for k in range(11):
+            tr.tick(_state(t - beat + 0.01 * (k + 1)))
         last = tr.section(_state(t), s, 0.0, last)
         refs.append(tr.s_ref.copy())
+    assert refs[0][2] == pytest.approx(0.0, abs=1e-12)     # from the measured straight flight
     refs = np.array(refs)
     steps = np.diff(refs[:, 2])
     assert np.all(steps <= math.radians(100.0) * beat + 1e-12)     # the rate limit
