@@ -38,17 +38,28 @@ RATE_REL = 0.10
 SPEED_TOL = 0.3                    # [m/s]
 ROLL_LIMIT = math.radians(75.0)
 SYNC_LIMIT = math.radians(0.2)
-START_S = 5.0                      # the first step (after the capture and the handover)
+# The issue's minimum envelope, every combination (the committed envelope holds more:
+# Envelope.box(); --box full draws from it).
+MIN_BOX = {'airspeed_m_s': (5.3, 6.0), 'climb_rate_m_s': (-0.3, 0.6),
+           'turn_rate_rad_s': (-math.radians(90.0), math.radians(90.0))}
+START_S = 8.0                      # the first step (after the capture, the handover and its settling)
 
 # Near the Eq. 19 orbit of config/flight_controller.yaml (beat_feedback_straight's start).
 INITIAL_STATE = {'position_ned_m': [0.0, 0.0, -100.0], 'velocity_body_m_s': [5.74, 0.0, 0.54],
                  'euler_deg': [0.0, 17.5, 0.0], 'omega_body_rad_s': [0.0, -4.11, 0.0]}
 SETTINGS = {'mode': 'flapping', 'frequency_hz': 1.0 / BEAT_S, 'synchronized_ramp_s': 0.01,
             'k_theta': -2.0, 'setpoint_control': True, 'setpoint_capture_s': 2.0,
+            'frequency_min_hz': 0.1,
             'setpoint_airspeed': 5.8, 'setpoint_climb_rate': 0.0}
-# The glide: the main flight's glide settings (config/scenarios/paper_flight_eq19.yaml).
-GLIDE = {'amp_lead_lag_deg': 45.0, 'bias_lead_lag_deg': 16.0, 'bias_pitch_deg': -10.0}
-FLAP = {'amp_lead_lag_deg': 15.0, 'bias_lead_lag_deg': -5.0, 'bias_pitch_deg': 0.0}
+# The glide and the way back: the main flight's settings (config/scenarios/
+# paper_flight_eq19.yaml): in the glide a slow, fast-converging CPG and the trim biases;
+# back to flapping, Table 1's frequency and lead-lag amplitude at once, the biases over
+# 1.5 s, the convergence rate after 1.5 s.
+GLIDE = {'frequency_hz': 0.5, 'convergence_rate': 30.0, 'amp_lead_lag_deg': 45.0,
+         'bias_lead_lag_deg': 16.0, 'bias_pitch_deg': -10.0, 'transition_s': 0.2}
+FLAP = {'frequency_hz': 1.0 / BEAT_S, 'amp_lead_lag_deg': 15.0}
+FLAP_RAMP = {'bias_lead_lag_deg': -5.0, 'bias_pitch_deg': 0.0}
+FLAP_LATER = {'convergence_rate': 10.0, 'transition_s': 0.5}
 
 
 @dataclasses.dataclass
@@ -121,9 +132,11 @@ def sequence_scenario(steps: list, name: str = 'commanded') -> dict:
     prev = 'flapping'
     for s in steps[:-1]:
         e = s.event()
+        timeline.append(e)
         if s.mode == 'flapping' and prev == 'gliding':
             e['set'] = FLAP
-        timeline.append(e)
+            timeline.append({'t': e['t'], 'ramp_s': 1.5, 'set': FLAP_RAMP})
+            timeline.append({'t': round(e['t'] + 1.5, 3), 'set': FLAP_LATER})
         prev = s.mode
     return {'name': name, 'duration_s': round(steps[-1].t, 3), 'initial_state': INITIAL_STATE,
             'settings': dict(SETTINGS), 'command_path': 'trajectory', 'timeline': timeline}
@@ -232,15 +245,14 @@ def _print_result(i, res, out=sys.stdout):
 
 
 def run(n_sequences: int, steps: int, seed: int, out_dir=None, figure=None,
-        log=print) -> dict:
+        log=print, box: str = 'minimum', glide: bool = False) -> dict:
     from cpg_controller.envelope import load_default
-    env = load_default()
-    box = env.box()
+    box = load_default().box() if box == 'full' else MIN_BOX
     rng = np.random.default_rng(seed)
     all_steps, flights = [], []
     t0 = time.time()
     for i in range(n_sequences):
-        seq = random_sequence(rng, box, steps=steps)
+        seq = random_sequence(rng, box, steps=steps, glide=glide)
         data = sequence_scenario(seq, f'commanded_{seed}_{i}')
         loop, flog = fly_in_process(data)
         handover = SETTINGS['setpoint_capture_s'] + 1.0
@@ -326,19 +338,24 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--out', default='runs/commanded', help='directory for commanded.json')
     ap.add_argument('--figure', default=None, help='commanded vs flown of the first sequence')
+    ap.add_argument('--box', choices=('minimum', 'full'), default='minimum',
+                    help="setpoints from the issue's minimum envelope or the envelope's box")
+    ap.add_argument('--glide', action='store_true', help='one step of each sequence a glide')
     ap.add_argument('--write-scenario', default=None,
                     help='only write the first sequence as a scenario file (for make run)')
     a = ap.parse_args(argv)
     if a.write_scenario:
         from cpg_controller.envelope import load_default
         import yaml
-        seq = random_sequence(np.random.default_rng(a.seed), load_default().box(), a.steps)
+        box = load_default().box() if a.box == 'full' else MIN_BOX
+        seq = random_sequence(np.random.default_rng(a.seed), box, a.steps, glide=a.glide)
         pathlib.Path(a.write_scenario).write_text(yaml.safe_dump(sequence_scenario(seq),
                                                                  sort_keys=False))
         print(f'wrote {a.write_scenario}')
         return 0
     summary = run(a.sequences, a.steps, a.seed, a.out, a.figure,
-                  log=lambda m: print(m, file=sys.stderr, flush=True))
+                  log=lambda m: print(m, file=sys.stderr, flush=True), box=a.box,
+                  glide=a.glide)
     return 0 if summary['fraction_ok'] == 1.0 else 1
 
 

@@ -228,9 +228,9 @@ class ControllerSettings:
     setpoint_airspeed: float = 5.8     # [m/s]
     setpoint_climb_rate: float = 0.0   # [m/s], up positive
     setpoint_turn_rate: float = 0.0    # heading rate [rad/s], ENU: positive = left turn
-    setpoint_airspeed_accel: float = 1.0   # reference filter: largest d(airspeed)/dt [m/s^2]
-    setpoint_climb_accel: float = 1.0      # ... d(climb rate)/dt [m/s^2]
-    setpoint_turn_accel: float = _deg(120.0)  # ... d(turn rate)/dt [rad/s^2]
+    setpoint_airspeed_accel: float = 0.5   # reference filter: largest d(airspeed)/dt [m/s^2]
+    setpoint_climb_accel: float = 0.5      # ... d(climb rate)/dt [m/s^2]
+    setpoint_turn_accel: float = _deg(20.0)  # ... d(turn rate)/dt [rad/s^2]
     setpoint_integral_gain: float = 0.5    # integral action on the tracked quantities [1/s]
     setpoint_integral_delay_s: float = 1.0  # ... from this long after the reference arrives
     setpoint_integral_limit: float = 0.5   # largest |integral| as a fraction of the range

@@ -93,10 +93,11 @@ class SetpointTracker:
                           s.setpoint_turn_accel]) * dt
         self.s_ref = self.s_ref + np.clip(self.commanded - self.s_ref, -limit, limit)
         arrived = np.abs(self.commanded - self.s_ref) < 1e-12
-        # Integrate an axis once its reference has been still for setpoint_integral_delay_s:
-        # the transient after a step is the per-beat loop's, not a steady error.
+        # Integrate once every reference has been still for setpoint_integral_delay_s:
+        # the transient after a step is the per-beat loop's, not a steady error (and a
+        # turn's transient moves the airspeed and climb too).
         self.still_s = np.where(arrived, self.still_s + dt, 0.0)
-        arrived = self.still_s >= s.setpoint_integral_delay_s
+        arrived = np.full(3, bool(np.all(self.still_s >= s.setpoint_integral_delay_s)))
         if measured is not None and s.setpoint_integral_gain > 0.0:
             self.measured = measured
             bound = s.setpoint_integral_limit * self.range
