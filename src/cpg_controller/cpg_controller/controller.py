@@ -230,11 +230,13 @@ class ControllerSettings:
     setpoint_turn_rate: float = 0.0    # heading rate [rad/s], ENU: positive = left turn
     setpoint_airspeed_accel: float = 0.5   # reference filter: largest d(airspeed)/dt [m/s^2]
     setpoint_climb_accel: float = 0.5      # ... d(climb rate)/dt [m/s^2]
-    setpoint_turn_accel: float = _deg(20.0)  # ... d(turn rate)/dt [rad/s^2]
+    setpoint_turn_accel: float = _deg(25.0)  # ... d(turn rate)/dt [rad/s^2]
     setpoint_integral_gain: float = 0.5    # integral action on the tracked quantities [1/s]
     setpoint_integral_delay_s: float = 1.0  # ... from this long after the reference arrives
     setpoint_integral_limit: float = 0.5   # largest |integral| as a fraction of the range
     setpoint_capture_s: float = 3.0    # flapping at full amplitude this long before the handover
+    setpoint_phase_lock_gain: float = 0.5   # fraction of the section's phase error removed per beat
+    setpoint_phase_lock_limit: float = 0.02  # largest relative frequency change for it
     setpoint_handover_s: float = 0.55  # per-tick laws out, design settings in, over this
 
     def __post_init__(self):
@@ -283,7 +285,8 @@ class ControllerSettings:
         for name in ('lead_lag_diff_limit', 'delta32_limit', 'glide_bias_limit', 'glide_fade_s',
                      'beat_rate_limit', 'beat_input_limit', 'setpoint_integral_gain',
                      'setpoint_integral_limit', 'setpoint_capture_s',
-                     'setpoint_integral_delay_s'):
+                     'setpoint_integral_delay_s', 'setpoint_phase_lock_gain',
+                     'setpoint_phase_lock_limit'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
         for name in ('setpoint_airspeed_accel', 'setpoint_climb_accel', 'setpoint_turn_accel',
@@ -405,6 +408,7 @@ class ControllerState:
     full_amplitude_s: float = 0.0
     handover: float = 0.0
     tracker: object = None
+    phase_lock: float = 0.0            # relative frequency change holding the section phase
 
 
 class FlightController:
@@ -476,6 +480,10 @@ class FlightController:
             st.held_frequency_hz = None
             frequency = s.frequency_hz + s.k_f_climb * (s.climb_rate_ref - vs.climb_rate_m_s)
             frequency = float(np.clip(frequency, s.frequency_min_hz, s.frequency_max_hz))
+        if st.handover > 0.0:
+            # Phase lock (setpoint control): the flap's phase held on the control ticks'
+            # section (module doc of cpg_controller.tracking).
+            frequency *= 1.0 + st.phase_lock
         st.frequency_hz = frequency
 
         corr = self._beat_corrections(vs, 2.0 * math.pi * frequency * dt, s,
@@ -656,6 +664,9 @@ class FlightController:
             last = st.beat_target
             if tracking:
                 target = st.tracker.section(vs, s, st.beat_elapsed, last)
+                st.phase_lock = float(np.clip(
+                    -s.setpoint_phase_lock_gain * st.beat_elapsed / (2.0 * math.pi),
+                    -s.setpoint_phase_lock_limit, s.setpoint_phase_lock_limit))
             elif self.settings.beat_feedback and self.settings.mode == 'flapping':
                 target = self._beat_target(vs, last)
             else:

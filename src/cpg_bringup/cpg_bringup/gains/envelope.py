@@ -376,8 +376,20 @@ def finish(F: EnvelopeMap, p: Point, settings: ControllerSettings, K0=None) -> P
     return p
 
 
+# The CPG -> simulator path the orbits are computed on: the one the main flight and the
+# commanded flights fly (docs/architecture.md); the two paths differ at first order in the
+# CPG step, by tenths of a m/s in the orbits.
+COMMAND_PATH = 'trajectory'
+
+
 def _turn_line(args):
     """Continuation in turn rate at one (V, h) from its straight orbit (a worker's job)."""
+    from ..closed_loop import command_path
+    with command_path(COMMAND_PATH):
+        return _turn_line_on_path(args)
+
+
+def _turn_line_on_path(args):
     x0, v, h, turns, log_prefix = args
     settings = design_settings()
     F = EnvelopeMap(settings)
@@ -448,11 +460,13 @@ def straight_orbits(grid: dict, log) -> dict:
 
 
 def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
+    from ..closed_loop import command_path
     t0 = time.time()
     V = np.asarray(grid['airspeed'], float)
     H = np.asarray(grid['climb'], float)
     R = np.radians(np.asarray(grid['turn_deg'], float))
-    straight = straight_orbits(grid, log)
+    with command_path(COMMAND_PATH):
+        straight = straight_orbits(grid, log)
     log(f'{len(straight)} of {V.size * H.size} straight orbits ({time.time() - t0:.0f} s)')
     jobs = [(straight[(i, j)], V[i], H[j], R, f'[{k + 1}/{len(straight)}]')
             for k, (i, j) in enumerate(sorted(straight))]
@@ -490,7 +504,7 @@ def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
     people = to_people(design_settings())
     design = {k: people[k] for k in people if not isinstance(people[k], tuple)}
     meta = dict(grid={k: list(v) for k, v in grid.items()}, reasons=reasons,
-                seconds=round(time.time() - t0, 1),
+                seconds=round(time.time() - t0, 1), command_path=COMMAND_PATH,
                 command='python -m cpg_bringup.gains.envelope')
     log(f'envelope: {int(valid.sum())} of {valid.size} points valid '
         f'({time.time() - t0:.0f} s)')
