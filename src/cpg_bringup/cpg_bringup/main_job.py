@@ -73,14 +73,16 @@ def command_path_of(scenario) -> str:
     return scenario.command_path or default_command_path()
 
 
-def node_specs(scenario, scenario_file, config_dir, run_dir, live=None) -> list:
+def node_specs(scenario, scenario_file, config_dir, run_dir, live=None,
+               real_time_factor=None) -> list:
     """The four processes of the run, in start order, and the live view (or None).
 
     live: None, or {'port': N, 'slow_motion': r or None}: with slow_motion, the lockstep
-    simulator runs at most r simulated seconds per wall second (the same flight)."""
+    simulator runs at most r simulated seconds per wall second (the same flight);
+    real_time_factor does the same without the live view (a flight to tune by hand)."""
     cfg = config_dir
     live = live or {}
-    slow = live.get('slow_motion')
+    slow = live.get('slow_motion') or real_time_factor
     sim_pacing = {'pacing': 'lockstep'}
     if slow:
         sim_pacing['lockstep_real_time_factor'] = float(slow)
@@ -234,14 +236,14 @@ def _flatten_keys(params: dict, prefix: str = ''):
 
 
 def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s,
-                 live=None):
+                 live=None, real_time_factor=None):
     """Run the four nodes (and the live view, see node_specs) until /clock passes the
     scenario's duration (or the simulator reports a terminal event). Returns (wall seconds,
     simulated seconds reached, the simulator's terminal event or '')."""
     from .analysis.progress import ProgressBar
     env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     (recorder, sim, cpg, controller), view = node_specs(scenario, scenario_file, config_dir,
-                                                       run_dir, live)
+                                                       run_dir, live, real_time_factor)
     with Launcher(run_dir, env=env) as launcher:
         launcher.start(recorder)
         if view is not None:
@@ -444,6 +446,9 @@ def main(argv=None) -> int:
     parser.add_argument('--slow-motion', type=float, default=None, metavar='FACTOR',
                         help='with --live: at most FACTOR simulated s per wall s (e.g. 0.1 '
                         'shows the 9-Hz wingbeat at 0.9 Hz); still lockstep, the same flight')
+    parser.add_argument('--real-time-factor', type=float, default=None, metavar='R',
+                        help='at most R simulated s per wall s (still lockstep, the same '
+                        'flight): 1 flies in real time, to set parameters by hand')
     args = parser.parse_args(argv)
     try:
         return _main(args)
@@ -470,6 +475,9 @@ def _main(args) -> int:
                        '(0, 1] together with --live')
     live = ({'port': args.live_port, 'slow_motion': args.slow_motion} if args.live
             else None)
+    if args.real_time_factor is not None and not 0.0 < args.real_time_factor <= 100.0:
+        raise JobError(f'--real-time-factor {args.real_time_factor}: give a factor in '
+                       '(0, 100]')
     scenario_file = scenario_path(args.scenario, config_dir)
     try:
         scenario = load_scenario(scenario_file)
@@ -492,7 +500,8 @@ def _main(args) -> int:
                        'pass --out with a writable folder') from None
     print(f'run folder: {run_dir}  (ROS_DOMAIN_ID={domain})', flush=True)
     wall, reached, terminal = fly_over_ros(scenario, scenario_file, config_dir, run_dir,
-                                           domain, args.stall_timeout, live)
+                                           domain, args.stall_timeout, live,
+                                           args.real_time_factor)
     ros_log = from_recording(run_dir / 'recording', t_end=scenario.duration_s)
     ros_log.termination = terminal
     ros_log.events = [(e.t, e.label) for e in scenario.events]

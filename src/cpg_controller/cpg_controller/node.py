@@ -96,7 +96,13 @@ class FlightControllerNode(Node):
         if scenario_file:
             self._scenario = load_scenario(scenario_file)
         period = self.get_parameter('period_s').value
-        self.controller = FlightController(self._effective_settings(0.0), period_s=period)
+        envelope_file = self.get_parameter('envelope_file').value
+        envelope = None
+        if envelope_file:
+            from .envelope import Envelope
+            envelope = Envelope.load(envelope_file)      # ValueError: one line at start
+        self.controller = FlightController(self._effective_settings(0.0), period_s=period,
+                                           envelope=envelope)
         self._next_tick = 0.0
         self._tick_t = 0.0            # the last tick answered (the controller's time)
         self._last_mode = None
@@ -151,6 +157,10 @@ class FlightControllerNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
         self.declare_parameter('scenario_file', '', ParameterDescriptor(
             description='YAML timeline of modes and setpoints (config/scenarios/); empty: none',
+            read_only=True))
+        self.declare_parameter('envelope_file', '', ParameterDescriptor(
+            description='the flight envelope setpoint control flies on (.npz, '
+                        'cpg_bringup.gains.envelope); empty: config/envelope.npz',
             read_only=True))
         self.declare_parameter('cmd_vel_timeout_s', 0.5, ParameterDescriptor(
             description='after this long without a cmd_vel (controller time) the setpoint '

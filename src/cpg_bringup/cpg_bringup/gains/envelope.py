@@ -16,9 +16,10 @@ five inputs) and its body-feedback multipliers; a point is valid when the orbit 
 limits. Along each (V, h), turn rates are reached by continuation from the straight
 orbit; the straight orbits from the design trim by continuation over the (V, h) grid.
 
-Run (writes config/envelope.npz and docs/figures/envelope.png; progress on stderr):
+Run (writes config/envelope.npz, prints the table; progress on stderr):
 
-    python -m cpg_bringup.gains.envelope [--workers 2] [--quick]
+    python -m cpg_bringup.gains.envelope [--workers 2] [--quick] [--figure FILE]
+    python -m cpg_bringup.gains.envelope --describe --figure docs/figures/envelope.png
 
 Left turns are not computed: the controller mirrors the right turns
 (cpg_controller.envelope). `--check-mirror` flies one left orbit to confirm the symmetry.
@@ -512,12 +513,108 @@ def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
                     meta)
 
 
+def table(env: Envelope) -> str:
+    """Markdown: per climb-rate band, per airspeed band, the largest |turn rate| held (every
+    cell up to it has its eight orbits valid), and the orbits' multipliers."""
+    V, H, R = env.axes
+    head = ' | '.join(f'{V[i]:g}-{V[i + 1]:g} m/s' for i in range(V.size - 1))
+    lines = [f'| climb rate [m/s] | {head} | orbits valid | largest \\|mu\\| |',
+             '| --- |' + ' --- |' * (V.size - 1) + ' --- | --- |']
+    for j in range(H.size - 1):
+        cells = []
+        for i in range(V.size - 1):
+            k = 0
+            while k < R.size - 1 and env.cells[i, j, k]:
+                k += 1
+            cells.append(f'+-{math.degrees(R[k]):.0f}' if k else '-')
+        valid = env.valid[:, j:j + 2, :]
+        mu = env.mu[:, j:j + 2, :][valid]
+        lines.append(f'| {H[j]:+.1f} to {H[j + 1]:+.1f} | ' + ' | '.join(cells)
+                     + f' | {int(valid.sum())} of {valid.size} | '
+                     f'{mu.max() if mu.size else float("nan"):.3f} |')
+    b = env.box()
+    missing = [f'{V[i]:g} m/s, {H[j]:+g} m/s, {math.degrees(R[k]):.0f} deg/s'
+               for i in range(V.size) for j in range(H.size) for k in range(R.size)
+               if not env.valid[i, j, k]]
+    lines.append('')
+    lines.append('Cells: the largest |turn rate| [deg/s] up to which the cell is held (both '
+                 'directions).')
+    lines.append(f'Held in every combination (`Envelope.box`): airspeed '
+                 f'{b["airspeed_m_s"][0]:g}-{b["airspeed_m_s"][1]:g} m/s, climb rate '
+                 f'{b["climb_rate_m_s"][0]:+g} to {b["climb_rate_m_s"][1]:+g} m/s, turn rate '
+                 f'+-{math.degrees(b["turn_rate_rad_s"][1]):.0f} deg/s. '
+                 f'{int(env.valid.sum())} of {env.valid.size} grid orbits valid'
+                 + (f'; no orbit found (the straight orbit\'s Newton stalls, and so its '
+                    f'turns) at {len(missing)} points: ' + '; '.join(missing[:6])
+                    + (' ...' if len(missing) > 6 else '') if missing else '')
+                 + f'. Computed in {env.meta.get("seconds", float("nan")):.0f} s on 2 '
+                 f'workers, on the {env.meta.get("command_path", "joint_state")} command '
+                 'path.')
+    return '\n'.join(lines)
+
+
+def plot(env: Envelope, path) -> None:
+    """Per climb rate, the grid over airspeed x turn rate (both turn directions, mirrored):
+    each orbit coloured by its largest body-feedback |mu|, crosses where none."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    V, H, R = env.axes
+    n = H.size
+    cols = 3
+    rows = int(math.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.2 * rows), sharex=True, sharey=True)
+    axes = np.atleast_1d(axes).ravel()
+    r_all = np.concatenate([-R[::-1], R[1:]])
+    sc = None
+    for j, h in enumerate(H):
+        ax = axes[j]
+        for side in (-1, 1):
+            for k, r in enumerate(R):
+                if side < 0 and k == 0:
+                    continue
+                for i, v in enumerate(V):
+                    x = side * math.degrees(r)
+                    if env.valid[i, j, k]:
+                        sc = ax.scatter(x, v, c=[env.mu[i, j, k]], vmin=0.6, vmax=1.0,
+                                        cmap='viridis', s=60)
+                    else:
+                        ax.scatter(x, v, marker='x', color='crimson', s=50)
+        ax.set_title(f'climb {h:+.1f} m/s', fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes[n:]:
+        ax.axis('off')
+    for ax in axes[-cols:]:
+        ax.set_xlabel('turn rate, ENU [deg/s] (+ left)')
+    for ax in axes[::cols]:
+        ax.set_ylabel('airspeed [m/s]')
+    if sc is not None:
+        fig.colorbar(sc, ax=axes.tolist(), label='largest |mu| (per-beat loop)', shrink=0.6)
+    fig.suptitle('Flight envelope: periodic orbits and their per-beat loops '
+                 '(x: no orbit or no stabilizing gain)')
+    pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    del r_all
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--out', default=str(DEFAULT_OUT), help='the envelope file (.npz)')
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--quick', action='store_true', help='a 2 x 2 x 2 grid (a check)')
+    ap.add_argument('--describe', action='store_true',
+                    help='no computation: print the table of the file --out and, with '
+                         '--figure, draw it')
+    ap.add_argument('--figure', default=None, help='draw the envelope (PNG)')
     a = ap.parse_args(argv)
+    if a.describe:
+        env = Envelope.load(a.out)
+        print(table(env))
+        if a.figure:
+            plot(env, a.figure)
+            print(f'wrote {a.figure}', file=sys.stderr)
+        return
     grid = QUICK if a.quick else GRID
 
     def log(msg):
@@ -525,6 +622,9 @@ def main(argv=None):
     env = compute(grid, workers=a.workers, log=log)
     env.save(a.out)
     log(f'wrote {a.out}')
+    if a.figure:
+        plot(env, a.figure)
+    print(table(env))
 
 
 if __name__ == '__main__':
