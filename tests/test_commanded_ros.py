@@ -77,7 +77,7 @@ def test_a_turn_set_live_with_cpg_param_is_flown_and_ended(tmp_path):
         clock = probe.listen('/clock', Clock, fh.BEST_EFFORT)
 
         def now():
-            return fh.stamp_s(clock[-1].clock) if clock else 0.0
+            return fh.stamp_s(clock[-1][1].clock) if clock else 0.0
         probe.wait(lambda: now() > 8.0, 120, 'simulated time 8 s')
         cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '40')
         t_on = now()
@@ -87,8 +87,13 @@ def test_a_turn_set_live_with_cpg_param_is_flown_and_ended(tmp_path):
         text, _ = proc.communicate(timeout=240)
     finally:
         probe.close()
-        if proc.poll() is None:
-            proc.kill()
+        if proc.poll() is None:            # a failed wait: Ctrl-C stops the job and its nodes
+            import signal
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
     assert proc.returncode == 0, text[-3000:]
     run = next(out.iterdir())
     log = from_recording(run / 'recording')

@@ -7,6 +7,7 @@ import pytest
 
 from cpg_bringup import commanded as C
 from cpg_bringup.gains import envelope as E
+from cpg_controller.controller import ControllerSettings
 from cpg_controller.envelope import load_default
 
 
@@ -112,6 +113,11 @@ def test_random_sequences_inside_the_minimum_envelope_never_depart():
         res, log = _flown(seq)
         print(f'sequence {i}:', [(s['label'], s['settle_s']) for s in res['steps']])
         assert log.termination == '' and res['roll_ok'] and res['sync_max_deg'] < 0.2
-        # Every step reached: heading rate and climb within tolerance at the step's end.
-        for s in res['steps']:
-            assert s['settle_s'] is not None, s
+        # Every step the reference filter can sweep with time to spare is settled and held.
+        accel = math.degrees(ControllerSettings().setpoint_turn_accel)
+        prev = 0.0
+        for s, a, b in zip(res['steps'], seq[:-1], seq[1:]):
+            sweep = abs(a.turn_rate_deg_s - prev) / accel
+            if sweep + 1.5 < b.t - a.t:
+                assert s['settle_s'] is not None and s['settle_s'] <= sweep + 1.5, s
+            prev = a.turn_rate_deg_s

@@ -127,6 +127,8 @@ class FlightControllerNode(Node):
         # The CPG's flap phase by stamp (the tracker's section), the topic setpoints.
         self._flap_samples = {}
         self._flap_stale = 0
+        self._pending_odom = None       # odometry waiting for the CPG's phase report
+        self._phase_waits = 0
         self._topic_setpoint = None     # (people's settings, t received) of flight_setpoint
         self._cmd_vel = None            # the same for cmd_vel
         self._setpoint_source = 'parameters'
@@ -419,6 +421,23 @@ class FlightControllerNode(Node):
         if len(self._flap_samples) > 200:
             for k in sorted(self._flap_samples)[:100]:
                 del self._flap_samples[k]
+        pending = self._pending_odom
+        if pending is not None:
+            self._pending_odom = None
+            try:
+                self._on_odom(pending)
+            except Exception as exc:  # noqa: BLE001 - nothing arriving may stop the node
+                self._core_failed(f'odometry handling failed: {exc!r}')
+
+    def _waits_for_phase(self, tick: float, period: float) -> bool:
+        """Whether to hold this tick's odometry for the CPG's report of the last tick: under
+        setpoint control, while the CPG reports every tick (the one before is here) and
+        this one has not arrived yet."""
+        if not self.controller.settings.setpoint_control or tick < 1.5 * period:
+            return False
+        if round((tick - period) * 1e9) in self._flap_samples:
+            return False
+        return round((tick - 2.0 * period) * 1e9) in self._flap_samples
 
     def _flap_sample(self, tick: float, period: float):
         """The CPG's report of the last tick (what the in-process loop gives), else the
@@ -526,10 +545,17 @@ class FlightControllerNode(Node):
         if bad is not None:
             self._refuse(*bad)
             return
+        tick = round(t / period) * period
+        if self._waits_for_phase(tick, period):
+            # Setpoint control places its section by the CPG's report of the last tick;
+            # the CPG publishes one per tick, so it is on its way: answer when it arrives.
+            self._pending_odom = msg
+            self._phase_waits += 1
+            return
+        self._pending_odom = None
         self._last_odom_t = t
         p, o = msg.pose.pose.position, msg.pose.pose.orientation
         v, w = msg.twist.twist.linear, msg.twist.twist.angular
-        tick = round(t / period) * period
         self._next_tick = tick + period
         self._tick_t = tick
         state = odometry_arrays_to_state(tick, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w),
@@ -567,7 +593,8 @@ class FlightControllerNode(Node):
         setpoint = [('setpoint_source', self._setpoint_source),
                     ('setpoint_control', str(self.controller.settings.setpoint_control)),
                     ('handover', f'{self.controller.state.handover:.3f}'),
-                    ('flap_phase_stale', str(self._flap_stale))]
+                    ('flap_phase_stale', str(self._flap_stale)),
+                    ('flap_phase_waits', str(self._phase_waits))]
         if tracker is not None and tracker.s_ref is not None:
             setpoint += [('setpoint_commanded', _triple(tracker.commanded)),
                          ('setpoint_reference', _triple(tracker.s_ref)),

@@ -593,11 +593,14 @@ class CpgNetworkNode(Node):
                 pt.time_from_start.nanosec = int(nsec)
                 points.append(pt)
             msg.points = points
+            # The state at the stretch's start goes out before the stretch: a controller
+            # that places its wingbeat section by the CPG's phase has it when the odometry
+            # this stretch leads to arrives.
+            if state is not None:
+                self._publish_state(t_ns, pos[0], vel[0], state)
             self._pub_traj.publish(msg)
             self._period_msgs.append((self._pub_traj, msg))
             self.stats['published_commands'] += 1
-            if state is not None:
-                self._publish_state(t_ns, pos[0], vel[0], state)
             self._t_ns = t_ns + n * self._h_ns
             self._k += n
 
