@@ -112,14 +112,14 @@ class CorrectedController:
     def set_settings(self, settings: ControllerSettings) -> None:
         self._settings = settings
 
-    def update(self, vs: VehicleState) -> CpgCommand:
+    def update(self, vs: VehicleState, flap_phase=None) -> CpgCommand:
         c = self.correction
         s, key, corrected = self._cache
         if s is not self._settings or key != c.tobytes():
             corrected = self._corrected_settings(self._settings, c)
             self._cache = (self._settings, c.tobytes(), corrected)
         self.inner.set_settings(corrected)
-        command = self.inner.update(vs)
+        command = self.inner.update(vs, flap_phase=flap_phase)
         if c[3] != 0.0 or c[4] != 0.0:
             command = self._corrected_command(command, c, self._settings)
         return command

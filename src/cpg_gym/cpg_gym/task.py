@@ -40,9 +40,10 @@ class FlightTaskConfig:
     """
 
     # The flight every episode starts from: a scenario flown for warmup_s (whole beats),
-    # its settings at that time then held. Default: the main flight's straight per-beat
-    # feedback flight just before its turn (synchronized offset ramp on).
-    scenario: str = 'paper_flight'
+    # its settings at that time then held. Default: the choreographed main flight's
+    # straight per-beat feedback flight just before its turn (synchronized offset ramp
+    # on): a policy learns on fixed per-beat gains, not on the setpoint tracker.
+    scenario: str = 'paper_flight_choreographed'
     warmup_s: float = 9.9
     config_dir: str | None = None
     # One action per control period (10 ms) or per wingbeat (the ticks of one beat).
