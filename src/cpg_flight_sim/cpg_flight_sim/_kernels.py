@@ -219,16 +219,23 @@ def _wing(vb0, vb1, vb2, wb0, wb1, wb2, phi, theta, psi, fold, phid, thetad, psi
 @_jit
 def aero_wrench(v, w, jpos, jrate, p, r, c, dr, outer, out):
     """Total wrench, body FRD: out[0:3] force [N], out[3:6] moment [N m],
-    out[6:12] right wing (F, M), out[12:18] left wing (F, M). out shape (18,)."""
+    out[6:12] right wing (F, M), out[12:18] left wing (F, M). out shape (18,).
+    v: the body's velocity relative to the air [m/s], w: its rate [rad/s], body FRD."""
+    _aero_wrench3(v[0], v[1], v[2], w, jpos, jrate, p, r, c, dr, outer, out)
+
+
+@_jit
+def _aero_wrench3(v0, v1, v2, w, jpos, jrate, p, r, c, dr, outer, out):
+    """aero_wrench with the air-relative velocity given as three numbers."""
     if p[P_AERO] == 0.0:
         for k in range(18):
             out[k] = 0.0
         return
     tmp = out[6:12]
-    _wing(v[0], v[1], v[2], w[0], w[1], w[2], jpos[0], jpos[1], jpos[2], jpos[6],
+    _wing(v0, v1, v2, w[0], w[1], w[2], jpos[0], jpos[1], jpos[2], jpos[6],
           jrate[0], jrate[1], jrate[2], jrate[6], p, r, c, dr, outer, tmp)
     tmp2 = out[12:18]
-    _wing(v[0], -v[1], v[2], -w[0], w[1], -w[2], jpos[3], jpos[4], jpos[5], jpos[7],
+    _wing(v0, -v1, v2, -w[0], w[1], -w[2], jpos[3], jpos[4], jpos[5], jpos[7],
           jrate[3], jrate[4], jrate[5], jrate[7], p, r, c, dr, outer, tmp2)
     # mirror the left wing back: force (x, -y, z), moment (-x, y, -z)
     out[13] = -out[13]
@@ -246,10 +253,13 @@ def aero_wrench_rows(x, jpos, jrate, p, r, c, dr, outer, out):
 
 
 @_jit
-def rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, xdot):
+def rhs(x, jpos, jrate, p, r, c, dr, outer, dist, air, wrench, xdot):
     """Eq. (15)-(17): xdot (13,) from state x (13,), joints (8,)+(8,), disturbance
-    dist (6,) = (A, B). wrench (18,) receives the aero wrench (see aero_wrench)."""
-    aero_wrench(x[3:6], x[10:13], jpos, jrate, p, r, c, dr, outer, wrench)
+    dist (6,) = (A, B). air (4,): the wind at the c.g., world NED [m/s] (0:3), and 1.0 at
+    air[3] when it is on: the blade elements then see the air-relative velocity
+    V_b - R^T W (the wind uniform over the vehicle); 0.0: still air (the wind is not
+    touched, so the arithmetic is exactly the windless one). wrench (18,) receives the aero
+    wrench (see aero_wrench)."""
     qx, qy, qz, qw = x[6], x[7], x[8], x[9]
     nq = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     qx *= nq
@@ -265,6 +275,14 @@ def rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, xdot):
     r20 = 2.0 * (qx * qz - qy * qw)
     r21 = 2.0 * (qy * qz + qx * qw)
     r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    if air[3] != 0.0:
+        wn, we, wd = air[0], air[1], air[2]
+        _aero_wrench3(x[3] - (r00 * wn + r10 * we + r20 * wd),
+                      x[4] - (r01 * wn + r11 * we + r21 * wd),
+                      x[5] - (r02 * wn + r12 * we + r22 * wd), x[10:13], jpos, jrate, p, r,
+                      c, dr, outer, wrench)
+    else:
+        _aero_wrench3(x[3], x[4], x[5], x[10:13], jpos, jrate, p, r, c, dr, outer, wrench)
     u, v, w = x[3], x[4], x[5]
     wp, wq, wr = x[10], x[11], x[12]
     xdot[0] = r00 * u + r01 * v + r02 * w
@@ -358,9 +376,10 @@ def _joints_at(tau, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xa, act, bw, rl,
 
 @_jit
 def rk4_step(x, xa, t, h, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, act, bw, rl, p, r, c, dr,
-             outer, dist, wrench, xn, xan, ws):
+             outer, dist, air, wrench, xn, xan, ws):
     """One classical RK4 step of (body state x (13,), actuator state xa (8,)) over [t, t+h],
-    the joints from the command segment (see _joints_at).
+    the joints from the command segment (see _joints_at); the wind air (4,) (see rhs) held
+    over the step (the turbulence is evaluated once per step).
 
     Writes xn, xan (quaternion renormalized) and the wrench at the step start into wrench.
     ws: a (RK4_WORK_ROWS, 18) scratch array (no allocation per step).
@@ -380,7 +399,7 @@ def rk4_step(x, xa, t, h, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, act, bw, r
     wtmp = ws[12, :18]
     _joints_at(t, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xa, act, bw, rl, p,
                jpos, jrate, a1)
-    rhs(x, jpos, jrate, p, r, c, dr, outer, dist, wrench, k1)
+    rhs(x, jpos, jrate, p, r, c, dr, outer, dist, air, wrench, k1)
     hh = 0.5 * h
     for i in range(13):
         xt[i] = x[i] + hh * k1[i]
@@ -388,21 +407,21 @@ def rk4_step(x, xa, t, h, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, act, bw, r
         xat[i] = xa[i] + hh * a1[i]
     _joints_at(t + hh, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xat, act, bw, rl, p,
                jpos, jrate, a2)
-    rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k2)
+    rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, air, wtmp, k2)
     for i in range(13):
         xt[i] = x[i] + hh * k2[i]
     for i in range(8):
         xat[i] = xa[i] + hh * a2[i]
     _joints_at(t + hh, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xat, act, bw, rl, p,
                jpos, jrate, a3)
-    rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k3)
+    rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, air, wtmp, k3)
     for i in range(13):
         xt[i] = x[i] + h * k3[i]
     for i in range(8):
         xat[i] = xa[i] + h * a3[i]
     _joints_at(t + h, ct, cpos, cvel, ct1, cpos1, cvel1, hermite, xat, act, bw, rl, p,
                jpos, jrate, a4)
-    rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, wtmp, k4)
+    rhs(xt, jpos, jrate, p, r, c, dr, outer, dist, air, wtmp, k4)
     h6 = h / 6.0
     for i in range(13):
         xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -433,18 +452,25 @@ def check_state(x, lim):
 
 @_jit
 def run_held(x, xa, k0, h, nsteps, cpos, cvel, ct, act, bw, rl, p, r, c, dr, outer, dist,
-             lim, wrench):
+             lim, wrench, wind, wind_on):
     """Advance nsteps with one held command; x, xa updated in place up to the last good state.
+    wind (nsteps, 3): the wind of each step, world NED [m/s], used where wind_on != 0.
 
     Returns (steps done, status). On a terminal status the state is the last one before it.
     """
     xn = np.empty(13)
     xan = np.empty(8)
     ws = np.empty((RK4_WORK_ROWS, 18))
+    air = np.zeros(4)
     for s in range(nsteps):
         t = (k0 + s) * h
+        if wind_on != 0:
+            air[0] = wind[s, 0]
+            air[1] = wind[s, 1]
+            air[2] = wind[s, 2]
+            air[3] = 1.0
         rk4_step(x, xa, t, h, ct, cpos, cvel, ct, cpos, cvel, 0, act, bw, rl, p, r, c, dr, outer,
-                 dist, wrench, xn, xan, ws)
+                 dist, air, wrench, xn, xan, ws)
         st = check_state(xn, lim)
         if st != ST_OK:
             return s, st
@@ -457,16 +483,18 @@ def run_held(x, xa, k0, h, nsteps, cpos, cvel, ct, act, bw, rl, p, r, c, dr, out
 
 @_jit
 def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, hermite, act, bw, rl, p, r, c,
-                 dr, outer, dist, lim, record_every, traj, wrench):
+                 dr, outer, dist, lim, record_every, traj, wrench, wind, wind_on):
     """Advance nsteps following a command table: at step start t = (k0+s) h the latest row j
     with cmd_t <= t (+1e-9 h) applies (rows sorted by time): held and extrapolated
     (hermite = 0), or Hermite-interpolated towards row j + 1 (hermite = 1; the last row is
     extrapolated). Every record_every steps the state is written to traj[j] (row 0: the
-    initial state). Returns (steps done, status, rows written).
+    initial state). wind (nsteps, 3): the wind of each step, world NED [m/s], used where
+    wind_on != 0. Returns (steps done, status, rows written).
     """
     xn = np.empty(13)
     xan = np.empty(8)
     ws = np.empty((RK4_WORK_ROWS, 18))
+    air = np.zeros(4)
     m = cmd_t.shape[0]
     j = 0
     nrec = 0
@@ -479,9 +507,14 @@ def run_schedule(x, xa, k0, h, nsteps, cmd_t, cmd_pos, cmd_vel, hermite, act, bw
         while j + 1 < m and cmd_t[j + 1] <= t + 1e-9 * h:
             j += 1
         j1 = j + 1 if j + 1 < m else j
+        if wind_on != 0:
+            air[0] = wind[s, 0]
+            air[1] = wind[s, 1]
+            air[2] = wind[s, 2]
+            air[3] = 1.0
         rk4_step(x, xa, t, h, cmd_t[j], cmd_pos[j], cmd_vel[j], cmd_t[j1], cmd_pos[j1],
-                 cmd_vel[j1], hermite, act, bw, rl, p, r, c, dr, outer, dist, wrench, xn, xan,
-                 ws)
+                 cmd_vel[j1], hermite, act, bw, rl, p, r, c, dr, outer, dist, air, wrench, xn,
+                 xan, ws)
         st = check_state(xn, lim)
         if st != ST_OK:
             return s, st, nrec

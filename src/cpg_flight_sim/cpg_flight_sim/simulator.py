@@ -33,11 +33,13 @@ from .aero import aero_wrench_numpy, ModelData
 from .kinematics import wingtip_positions_body
 from .params import InitialState, load_vehicle_config, VehicleConfig
 from .rigid_body import rhs as rhs_numpy, STATE_SIZE
+from .wind import WindField, WindParams
 
 __all__ = ['Simulator', 'TerminalEvent', 'SimulationTerminated', 'ImuReading', 'ImuNoise',
            'state_from_initial', 'euler_from_state']
 
 _EMPTY = np.zeros(0)
+_NO_WIND = np.zeros((1, 3))
 _EVENT_KIND = {K.ST_GROUND: 'ground', K.ST_NAN: 'nan', K.ST_SPEED: 'speed', K.ST_RATE: 'rate'}
 
 
@@ -118,13 +120,15 @@ class Simulator:
     or 'numpy' (the reference right-hand side; ~50x slower). hold_attitude: freeze the
     attitude (forces-only runs, as in MODEL-NOTES' level-attitude experiments).
     rng: numpy Generator for IMU noise. raise_on_event: raise SimulationTerminated at a
-    terminal event instead of returning it.
+    terminal event instead of returning it. wind: WindParams (None or all off: still air,
+    the windless arithmetic exactly); the wind at step k acts through the blade elements'
+    air-relative velocity over the step [k h, (k + 1) h] (compiled backend only).
     """
 
     def __init__(self, config: Optional[VehicleConfig] = None, *, step_s: Optional[float] = None,
                  backend: str = 'compiled', hold_attitude: bool = False,
                  imu_noise: ImuNoise = ImuNoise(), rng: Optional[np.random.Generator] = None,
-                 raise_on_event: bool = False):
+                 raise_on_event: bool = False, wind: Optional[WindParams] = None):
         if config is None:
             try:
                 config = load_vehicle_config()
@@ -154,6 +158,11 @@ class Simulator:
         self._dist = np.zeros(6)
         self._wrench = np.zeros(18)
         self.n_clamped = 0
+        self.wind: Optional[WindField] = None
+        if wind is not None and wind.enabled:
+            if backend != 'compiled':
+                raise ValueError("wind needs the compiled backend (backend='compiled')")
+            self.wind = WindField(wind, self.h)
         self.reset()
 
     # ------------------------------------------------------------ construction / state
@@ -279,6 +288,27 @@ class Simulator:
         return (np.clip(pos, self.joint_lower, self.joint_upper),
                 np.where(out, 0.0, vel))
 
+    # ------------------------------------------------------------ wind
+    def _wind_steps(self, n_steps: int):
+        """The wind of the next n_steps steps for the kernels, and its on flag."""
+        if self.wind is None:
+            return _NO_WIND, 0
+        return self.wind.at_steps(self._k, max(int(n_steps), 1)), 1
+
+    def wind_ned(self, k: Optional[int] = None) -> np.ndarray:
+        """The wind at step k (default: now), world NED [m/s] (zeros in still air)."""
+        if self.wind is None:
+            return np.zeros(3)
+        return self.wind.at_step(self._k if k is None else int(k))
+
+    def air_velocity_body(self) -> np.ndarray:
+        """The velocity relative to the air, body FRD [m/s]: V_b - R^T W."""
+        v = self._x[3:6].copy()
+        if self.wind is None:
+            return v
+        from .rigid_body import dcm
+        return v - dcm(self._x[6:10]).T @ self.wind_ned()
+
     # ------------------------------------------------------------ stepping
     def step(self, positions=None, velocities=None, stamp: Optional[float] = None
              ) -> Optional[TerminalEvent]:
@@ -296,9 +326,10 @@ class Simulator:
         if n_steps <= 0:
             return None
         if self.backend == 'compiled':
+            wind, on = self._wind_steps(n_steps)
             done, st = K.run_held(self._x, self._xa, self._k, self.h, n_steps, self._cpos,
                                   self._cvel, self._ct, self._act, self._bw, self._rl, *self._m,
-                                  self._dist, self._lim, self._wrench)
+                                  self._dist, self._lim, self._wrench, wind, on)
         else:
             done, st = self._advance_numpy(n_steps, self._k)
         self._k += int(done)
@@ -344,11 +375,12 @@ class Simulator:
         rows = (n_steps // record_every + 1) if record_every > 0 else 1
         traj = np.zeros((rows, STATE_SIZE))
         if self.backend == 'compiled':
+            wind, on = self._wind_steps(int(n_steps))
             done, st, nrec = K.run_schedule(self._x, self._xa, self._k, self.h, int(n_steps),
                                             cmd_t, cpc, cv, int(hermite), self._act, self._bw,
                                             self._rl,
                                             *self._m, self._dist, self._lim, int(record_every),
-                                            traj, self._wrench)
+                                            traj, self._wrench, wind, on)
         else:
             done, st, nrec = 0, K.ST_OK, 0
             if record_every > 0:
@@ -420,8 +452,13 @@ class Simulator:
         if self.backend == 'numpy':
             return rhs_numpy(t, x, (jpos, jrate), self.model, (self._dist[:3], self._dist[3:]))
         xd = np.empty(STATE_SIZE)
+        air = np.zeros(4)
+        if self.wind is not None:
+            air[0:3] = self.wind.at_step(int(round(t / self.h)))
+            air[3] = 1.0
         K.rhs(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(jpos, dtype=float),
-              np.ascontiguousarray(jrate, dtype=float), *self._m, self._dist, np.empty(18), xd)
+              np.ascontiguousarray(jrate, dtype=float), *self._m, self._dist, air, np.empty(18),
+              xd)
         return xd
 
     def _command_at(self, tau, seg=None):
@@ -509,18 +546,27 @@ class Simulator:
             return aero_wrench_numpy(self._x[3:6], self._x[10:13], jp, jr, self.model,
                                      per_wing=per_wing)
         out = np.empty(18)
-        K.aero_wrench(self._x[3:6].copy(), self._x[10:13].copy(), jp, jr, *self._m, out)
+        K.aero_wrench(self.air_velocity_body(), self._x[10:13].copy(), jp, jr, *self._m, out)
         if per_wing:
             return (np.stack([out[6:9], out[12:15]]), np.stack([out[9:12], out[15:18]]))
         return out[0:3].copy(), out[3:6].copy()
 
-    def outputs_along(self, states, joint_pos, joint_rate):
+    def outputs_along(self, states, joint_pos, joint_rate, steps=None):
         """The aerodynamic wrench and the wingtips along a recorded series, in one call:
         states (m, 13), joint angles and rates (m, 8) as `joints()` gave them there.
         Returns (force (m, 3) [N], moment (m, 3) [N m], both body FRD; tips body (m, 2, 3),
         tips world NED (m, 2, 3) [m]) - what `aero_wrench`, `wingtips_body` and
-        `wingtips_world` give at each row."""
+        `wingtips_world` give at each row. steps (m,): the rows' step indices, for the
+        wind (needed when the simulator has wind)."""
         x = np.ascontiguousarray(states, dtype=float).reshape(-1, STATE_SIZE)
+        x_air = x
+        if self.wind is not None:
+            if steps is None:
+                raise ValueError('outputs_along: with wind, give the rows\' step indices')
+            from .rigid_body import dcm
+            x_air = x.copy()
+            for i, k in enumerate(steps):
+                x_air[i, 3:6] -= dcm(x[i, 6:10]).T @ self.wind.at_step(int(k))
         jp = np.ascontiguousarray(joint_pos, dtype=float).reshape(-1, 8)
         jr = np.ascontiguousarray(joint_rate, dtype=float).reshape(-1, 8)
         if self.backend == 'numpy':
@@ -530,7 +576,7 @@ class Simulator:
             moment = np.array([m for _, m in fm]).reshape(-1, 3)
         else:
             out = np.empty((x.shape[0], 18))
-            K.aero_wrench_rows(x, jp, jr, *self._m, out)
+            K.aero_wrench_rows(x_air, jp, jr, *self._m, out)
             force, moment = out[:, 0:3].copy(), out[:, 3:6].copy()
         from .rigid_body import dcm
         tips_b = wingtip_positions_body(self.config.vehicle.wing, jp)
