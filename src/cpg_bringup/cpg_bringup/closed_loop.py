@@ -119,12 +119,15 @@ class ClosedLoop:
         settings: base controller settings (the scenario acts on top of them).
         vehicle: simulator VehicleConfig (default config/vehicle.yaml).
         network: a CpgNetwork (default configuration A with Table 1 values).
+        disturbances: wind (the simulator's) and sensor models (what the controller reads,
+            sampled once per control period); None or all off: still air, exact sensors.
     """
 
     def __init__(self, scenario: Scenario | None = None,
                  settings: ControllerSettings | None = None,
                  vehicle: VehicleConfig | None = None, network: CpgNetwork | None = None,
-                 options: LoopOptions | None = None, backend: str = 'compiled'):
+                 options: LoopOptions | None = None, backend: str = 'compiled',
+                 disturbances=None):
         options = options or LoopOptions()
         if options.command_interpolation is None:
             path = scenario.command_path if scenario is not None else None
@@ -133,7 +136,10 @@ class ClosedLoop:
         self.options = o = options
         self.scenario = scenario
         self.base_settings = settings or ControllerSettings()
-        self.sim = Simulator(vehicle, backend=backend)
+        d = disturbances
+        self.sim = Simulator(vehicle, backend=backend, wind=d.wind if d is not None else None)
+        self._sensors = _sensor_model(d, o.control_period_s)
+        self._measured = None               # (tick, state) of the last sensor sample
         if scenario is not None and scenario.initial_state:
             self.sim.reset(initial=initial_state_from_scenario(
                 scenario.initial_state, self.sim.config.initial_state))
@@ -169,7 +175,14 @@ class ClosedLoop:
         return self.tick * self.options.control_period_s
 
     def vehicle_state(self):
-        return odometry_arrays_to_state(self.t, *frames.state_to_enu_flu(self.sim.state))
+        """What the controller reads at this tick: the odometry (through the sensor model,
+        sampled once per tick, when there is one)."""
+        x = self.sim.state
+        if self._sensors is not None:
+            if self._measured is None or self._measured[0] != self.tick:
+                self._measured = (self.tick, self._sensors.sample(x)[0])
+            x = self._measured[1]
+        return odometry_arrays_to_state(self.t, *frames.state_to_enu_flu(x))
 
     def step_tick(self):
         """One control period. Returns the command table the simulator followed."""
@@ -224,6 +237,14 @@ class ClosedLoop:
                 self.cpg.t, dataclasses.replace(self.controller.state), self.tick)
 
 
+def _sensor_model(disturbances, period_s):
+    """The SensorModel of `disturbances` sampled every period_s, or None (exact sensors)."""
+    if disturbances is None or not disturbances.sensors.enabled:
+        return None
+    from cpg_flight_sim.sensors import SensorModel
+    return SensorModel(disturbances.sensors, period_s)
+
+
 class _Recorder:
     """Collects the loop's series at the control rate (joints at the CPG rate)."""
 
@@ -269,8 +290,9 @@ class _Recorder:
         t = np.array(self.t)
         from cpg_flight_sim.simulator import euler_from_state
         euler = np.array([euler_from_state(s) for s in x])
+        steps = np.rint(t / loop.sim.h).astype(np.int64) if loop.sim.wind is not None else None
         wf, wm, tips_b, tips_w = loop.sim.outputs_along(x, np.array(self.jpos),
-                                                        np.array(self.jrate))
+                                                        np.array(self.jrate), steps=steps)
         g = loop.cpg.graph
         events = []
         if loop.scenario is not None:

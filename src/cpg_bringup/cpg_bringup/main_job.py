@@ -504,7 +504,8 @@ def fly_in_process(scenario, config_dir):
                               rng=np.random.default_rng(seed) if seed >= 0 else None)
     loop = ClosedLoop(scenario=scenario, settings=settings or ControllerSettings(),
                       vehicle=load_vehicle_config(str(config_dir / 'vehicle.yaml')),
-                      network=network)
+                      network=network, disturbances=disturbances_from_params_file(
+                          config_dir / 'flight_sim.yaml'))
     bar = ProgressBar(total=scenario.duration_s, desc=f'{scenario.name} in one process',
                       unit='s sim')
     t0 = time.monotonic()
@@ -513,6 +514,18 @@ def fly_in_process(scenario, config_dir):
     finally:
         bar.close()
     return log, time.monotonic() - t0
+
+
+def disturbances_from_params_file(path):
+    """The wind and sensor models flight_sim.yaml gives the simulator node (its wind_* and
+    sensor_* parameters), for the loop in one process to fly the same."""
+    from cpg_flight_sim.disturbances import Disturbances
+    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
+    params = (data.get('flight_sim') or {}).get('ros__parameters') or {}
+    try:
+        return Disturbances.from_parameters(params)
+    except ValueError as error:
+        raise JobError(f'{path}: {error}') from None
 
 
 def _ros_param(path, node, name, default):

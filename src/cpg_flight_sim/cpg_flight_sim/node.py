@@ -86,7 +86,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Pose, PoseArray, WrenchStamped
+from geometry_msgs.msg import Pose, PoseArray, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -107,7 +107,10 @@ from . import contract, frames
 from .params import (ActuatorParams, InitialState, JOINT_NAMES, JOINT_NAMES_TWO_SEGMENT,
                      load_vehicle_config, scenario_initial_state, VehicleConfig)
 from .robot_state import RobotStatePublisher
-from .simulator import ImuNoise, Simulator
+from .disturbances import (SENSOR_NAMES, SENSOR_TERMS, SENSOR_UNITS, sensor_param_name,
+                           sensor_params_from, WIND_NAMES, wind_params_from)
+from .sensors import CHANNELS as SENSOR_CHANNELS, LIMITS as SENSOR_LIMITS, SensorModel
+from .simulator import ImuNoise, ImuReading, Simulator
 from .timing import LatencyHistogram
 
 NODE_NAME = 'flight_sim'
@@ -115,8 +118,8 @@ COMMAND_TOPIC = 'joint_commands'
 WAIT_PUBLISH_S = 0.02   # lockstep: a wait longer than this (wall) publishes odom/imu/clock for t
 WAIT_REPUBLISH_S = 0.5  # ... and republishes them this often (wall) while the wait lasts
 
-PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock', 'tf')
-REBUILD = {'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
+PUB_STREAMS = ('odom', 'imu', 'wrench', 'wingtips', 'clock', 'tf', 'wind')
+REBUILD = {*WIND_NAMES, *SENSOR_NAMES, 'vehicle_config', 'step_s', 'actuator_enabled', 'actuator_bandwidth_rad_s',
            'actuator_rate_limit_rad_s', 'imu_gyro_noise_std_rad_s', 'imu_accel_noise_std_m_s2',
            'noise_seed', 'initial_position_ned_m', 'initial_velocity_body_m_s',
            'initial_euler_deg', 'initial_omega_body_rad_s', 'hold_attitude'}
@@ -252,6 +255,7 @@ class FlightSimNode(Node):
         self._pub_tips = pub(PoseArray, 'wingtips', state_qos)
         self._pub_tips_w = pub(PoseArray, 'wingtips_world', state_qos)
         self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
+        self._pub_wind = pub(Vector3Stamped, 'wind', state_qos)
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self._robot = RobotStatePublisher(pub, state_qos, self._world_frame, self._body_frame)
         self.published_counts = count_publications(self)
@@ -338,7 +342,9 @@ class FlightSimNode(Node):
                                     ('wingtips_rate_hz', 100.0, 'wingtips, wingtips_world'),
                                     ('clock_rate_hz', 100.0, '/clock'),
                                     ('tf_rate_hz', 100.0, '/tf, joint_states, '
-                                     'aero_wrench_right, aero_wrench_left')):
+                                     'aero_wrench_right, aero_wrench_left'),
+                                    ('wind_rate_hz', 100.0, 'wind (only while the wind is '
+                                     'on)')):
             d(name, default, _float_desc(
                 f'publish rate of {what} in simulated time [Hz]; 0 = off; 1/(rate h) must be '
                 'a whole number', 0.0, 1e5))
@@ -382,6 +388,40 @@ class FlightSimNode(Node):
         d('initial_omega_body_rad_s', list(init.omega_body_rad_s), _desc(
             'initial body rate, FRD [rad/s]', ptype=arr))
         d('hold_attitude', False, _desc('freeze the attitude (forces-only runs)'))
+        # Wind (cpg_flight_sim.wind; docs/robustness.md): off by default.
+        d('wind_steady_enu_m_s', [0.0, 0.0, 0.0], _desc(
+            'steady wind, world ENU (east, north, up) [m/s], the velocity of the air'))
+        d('wind_turbulence', 'none', _desc(
+            "Dryden turbulence (MIL-F-8785C low altitude): 'none', 'light', 'moderate', "
+            "'severe' (W20 = 15, 30, 45 kt)"))
+        d('wind_turbulence_w20_m_s', 0.0, _float_desc(
+            'W20, the wind speed 20 ft above ground setting the turbulence intensity '
+            '(sigma_w = 0.1 W20) [m/s]; 0 = the level of wind_turbulence', 0.0, 50.0))
+        d('wind_turbulence_airspeed_m_s', 5.0, _float_desc(
+            "airspeed V turning the Dryden spatial spectra into time (frozen turbulence) "
+            '[m/s]: the vehicle\'s flight speed', 0.1, 100.0))
+        d('wind_turbulence_altitude_m', 50.0, _float_desc(
+            'altitude of the Dryden scale lengths and intensities [m] (clamped to 10-1000 ft)',
+            0.0, 10000.0))
+        d('wind_turbulence_heading_deg', 0.0, _float_desc(
+            'compass heading (clockwise from north) of the turbulence u axis where the '
+            'steady wind has no horizontal part [deg]', -360.0, 360.0))
+        d('wind_seed', 0, _int_desc('seed of the turbulence stream', 0, 2 ** 31 - 1))
+        d('wind_gusts', [0.0], _desc(
+            '1-cosine gusts, 5 numbers each: start [s], duration [s], amplitude east, north, '
+            'up [m/s] (w = A/2 (1 - cos(2 pi (t - t0)/T)) for t0 <= t <= t0 + T); [0.0] = '
+            'none', ptype=arr))
+        # Sensor model of odom and imu (cpg_flight_sim.sensors): off by default.
+        for c in SENSOR_CHANNELS:
+            unit, what = SENSOR_UNITS[c]
+            for t, _, text in SENSOR_TERMS:
+                d(sensor_param_name(c, t), 0.0, _float_desc(f'{what}: {text} [{unit.replace("_", "/", 1)}'
+                                         + ('/sqrt(s)' if t == 'walk' else '') + ']',
+                                         0.0, SENSOR_LIMITS[c]))
+        d('sensor_delay_s', 0.0, _float_desc(
+            'odom/imu delivered this late (the state sampled then, stamped now) [s]; a whole '
+            'number of odom periods', 0.0, 1.0))
+        d('sensor_seed', 0, _int_desc('seed of the sensor noise stream', 0, 2 ** 31 - 1))
         d('world_frame_id', 'odom', _desc('frame_id of the world (ENU)'))
         d('body_frame_id', 'base_link', _desc('frame_id of the body (FLU)'))
         d('realtime_deadline_s', 0.001, _float_desc(
@@ -443,6 +483,21 @@ class FlightSimNode(Node):
         for f in ('world_frame_id', 'body_frame_id'):
             if not vals[f]:
                 return f'{f} must not be empty'
+        try:
+            wind_params_from(vals)
+            sensors = sensor_params_from(vals)
+        except ValueError as exc:
+            return str(exc)
+        if sensors.enabled:
+            odom, imu = float(vals['odom_rate_hz']), float(vals['imu_rate_hz'])
+            if odom <= 0.0 or imu not in (0.0, odom):
+                return ('the sensor model samples once per odom period and both odom and imu '
+                        f'carry that sample: odom_rate_hz (= {odom:g}) must be > 0 and '
+                        f'imu_rate_hz (= {imu:g}) equal to it or 0')
+            try:
+                sensors.delay_samples(1.0 / odom)
+            except ValueError as exc:
+                return str(exc)
         return None
 
     @staticmethod
@@ -522,7 +577,10 @@ class FlightSimNode(Node):
                          float(vals['imu_accel_noise_std_m_s2']))
         self._sim = Simulator(cfg, step_s=self._h_ns * 1e-9, hold_attitude=bool(
             vals['hold_attitude']), imu_noise=noise,
-            rng=np.random.default_rng(int(vals['noise_seed'])))
+            rng=np.random.default_rng(int(vals['noise_seed'])), wind=wind_params_from(vals))
+        sensors = sensor_params_from(vals)
+        self._sensor = SensorModel(sensors, 1.0 / float(vals['odom_rate_hz'])) \
+            if sensors.enabled else None
         self._two = cfg.vehicle.wing.two_segment
         self._names = JOINT_NAMES_TWO_SEGMENT if self._two else JOINT_NAMES
         self._index = {n: i for i, n in enumerate(self._names)}
@@ -533,6 +591,9 @@ class FlightSimNode(Node):
 
     def _reset_run(self):
         self._sim.reset()
+        if self._sensor is not None:
+            self._sensor.reset()
+        self._measurement = None        # (step, state, specific force) of the last sample
         self._seen = set()
         self._seen_order = deque()
         self._last_checked = None
@@ -1201,8 +1262,19 @@ class FlightSimNode(Node):
         if stream == 'tf':
             self._robot.publish(stamp, sim)
             return
+        if stream == 'wind':
+            if sim.wind is not None:
+                m = Vector3Stamped()
+                m.header.stamp = stamp
+                m.header.frame_id = self._world_frame
+                wv = frames.ned_to_enu(sim.wind_ned())
+                m.vector.x, m.vector.y, m.vector.z = (float(a) for a in wv)
+                self._pub_wind.publish(m)
+            return
+        meas = self._measure(k) if stream in ('odom', 'imu') and self._sensor is not None \
+            else None
         if stream == 'odom':
-            p, q, v, w = frames.state_to_enu_flu(sim._x)
+            p, q, v, w = frames.state_to_enu_flu(sim._x if meas is None else meas[0])
             m = Odometry()
             m.header.stamp = stamp
             m.header.frame_id = self._world_frame
@@ -1220,6 +1292,9 @@ class FlightSimNode(Node):
             self._last_msgs['odom'] = (self._pub_odom, m)
         elif stream == 'imu':
             r = sim.imu()
+            if meas is not None:
+                r = ImuReading(angular_velocity=meas[0][10:13], specific_force=meas[1],
+                               orientation=meas[0][6:10])
             m = Imu()
             m.header.stamp = stamp
             m.header.frame_id = self._body_frame
@@ -1273,6 +1348,17 @@ class FlightSimNode(Node):
                     pose.orientation.w = 1.0
                     m.poses.append(pose)
                 pub.publish(m)
+
+    def _measure(self, k):
+        """The sensor model's (state, specific force) at step k: sampled at the odom publish
+        steps (once each, in order), else the last sample (a state published off the grid:
+        at a terminal event, or publish_state_on_wait)."""
+        every = self._every['odom']
+        if self._measurement is None or (k % every == 0 and self._measurement[0] != k):
+            sim = self._sim
+            x, f = self._sensor.sample(sim._x, sim.imu().specific_force)
+            self._measurement = (k, x, f)
+        return self._measurement[1:]
 
     def _nonfinite_output(self, stream):
         """A non-finite output is never published; counted and logged (the simulator's

@@ -41,7 +41,8 @@ def build_loop(scenario_data: dict, overrides: dict | None = None, cfg=None):
     from cpg_network.network import default_network
 
     from ..closed_loop import ClosedLoop, LoopOptions
-    from ..main_job import _ros_param, controller_settings_from_params_file
+    from ..main_job import (_ros_param, controller_settings_from_params_file,
+                            disturbances_from_params_file)
     cfg = pathlib.Path(cfg) if cfg else config_dir()
     settings = controller_settings_from_params_file(cfg / 'flight_controller.yaml')
     settings = ControllerSettings.from_mapping(overrides or {}, base=settings)
@@ -52,7 +53,8 @@ def build_loop(scenario_data: dict, overrides: dict | None = None, cfg=None):
                               rng=np.random.default_rng(seed) if seed >= 0 else None)
     return ClosedLoop(scenario=scenario, settings=settings,
                       vehicle=load_vehicle_config(str(cfg / 'vehicle.yaml')), network=network,
-                      options=LoopOptions(record_joints=False))
+                      options=LoopOptions(record_joints=False),
+                      disturbances=disturbances_from_params_file(cfg / 'flight_sim.yaml'))
 
 
 def fly(scenario_data: dict, overrides: dict | None = None, duration_s: float | None = None,
