@@ -128,7 +128,9 @@ def from_recording(path, t_end: float | None = None) -> FlightLog:
 
     Odometry (world ENU, body FLU on the topic) is turned back into the paper's
     NED/FRD axes; samples are sorted by header stamp and repeated stamps (the
-    simulator republishes its state while it waits in lockstep) are dropped.
+    simulator republishes its state while it waits in lockstep) are dropped. With the
+    simulator's sensor model on, /odom is what the sensors deliver and
+    /ground_truth/odom the vehicle's state: the log is then of the latter.
     """
     from scipy.spatial.transform import Rotation
 
@@ -136,7 +138,7 @@ def from_recording(path, t_end: float | None = None) -> FlightLog:
     tables = load(path)
     if '/odom' not in tables:
         raise ValueError(f'{path}: no /odom in the recording; topics: {sorted(tables)}')
-    odom = tables['/odom']
+    odom = tables.get('/ground_truth/odom') or tables['/odom']
     t, keep = np.unique(np.round(odom.t, 9), return_index=True)
     sel = _until(t, t_end)
     t, keep = t[sel], keep[sel]

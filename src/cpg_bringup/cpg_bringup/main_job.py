@@ -90,16 +90,26 @@ def node_specs(scenario, scenario_file, config_dir, run_dir, live=None) -> list:
     cpg_pacing = {'pacing': 'lockstep', 'wait_for_parameters': True,
                   'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
                   'lockstep_trajectory': command_path_of(scenario) == 'trajectory'}
+    presets, required = PRESET_TOPICS, SIM_SUBSCRIBERS
+    dist = disturbances_from_params_file(_config_file(cfg, 'flight_sim.yaml'))
+    if dist.wind.enabled:
+        # The wind topic, recorded from t = 0 (it exists only while the wind is on).
+        presets = presets + ['/wind=geometry_msgs/msg/Vector3Stamped']
+        required = required + ['wind=1']
+    if dist.sensors.enabled:
+        # odom is then the measurement; the flight is analysed on the true state.
+        presets = presets + ['/ground_truth/odom=nav_msgs/msg/Odometry']
+        required = required + ['ground_truth/odom=1']
     specs = [
         NodeSpec('cpg_bringup', 'recorder_node', name='recorder',
                  params_files=[_config_file(cfg, 'recorder.yaml')],
                  parameters={'output': str(run_dir / 'recording'),
-                             'preset_topics': PRESET_TOPICS},
+                             'preset_topics': presets},
                  stop_order=100),
         NodeSpec('cpg_flight_sim', 'flight_sim_node', name='flight_sim',
                  params_files=[_config_file(cfg, 'flight_sim.yaml')],
                  parameters=dict({'vehicle_config': _config_file(cfg, 'vehicle.yaml'),
-                                  'required_subscribers': SIM_SUBSCRIBERS},
+                                  'required_subscribers': required},
                                  **sim_pacing, **_initial_state_parameters(scenario)),
                  stop_order=2),
         NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',

@@ -256,6 +256,8 @@ class FlightSimNode(Node):
         self._pub_tips_w = pub(PoseArray, 'wingtips_world', state_qos)
         self._pub_clock = pub(ClockMsg, '/clock', clock_qos)
         self._pub_wind = pub(Vector3Stamped, 'wind', state_qos)
+        # With the sensor model on, odom carries the measurement and this the true state.
+        self._pub_truth = pub(Odometry, 'ground_truth/odom', state_qos)
         self._pub_diag = pub(DiagnosticArray, '/diagnostics', 10)
         self._robot = RobotStatePublisher(pub, state_qos, self._world_frame, self._body_frame)
         self.published_counts = count_publications(self)
@@ -1274,7 +1276,11 @@ class FlightSimNode(Node):
         meas = self._measure(k) if stream in ('odom', 'imu') and self._sensor is not None \
             else None
         if stream == 'odom':
-            p, q, v, w = frames.state_to_enu_flu(sim._x if meas is None else meas[0])
+            if meas is not None:
+                self._publish_odometry(self._pub_truth, stamp, sim._x, 'ground_truth_odom')
+                self._publish_odometry(self._pub_odom, stamp, meas[0], 'odom')
+                return
+            p, q, v, w = frames.state_to_enu_flu(sim._x)
             m = Odometry()
             m.header.stamp = stamp
             m.header.frame_id = self._world_frame
@@ -1348,6 +1354,25 @@ class FlightSimNode(Node):
                     pose.orientation.w = 1.0
                     m.poses.append(pose)
                 pub.publish(m)
+
+    def _publish_odometry(self, pub, stamp, x, key):
+        """An Odometry of the (13,) NED/FRD state x on pub (the sensor model's path)."""
+        p, q, v, w = frames.state_to_enu_flu(x)
+        if not _finite_msg(p, q, v, w):
+            self._nonfinite_output('odom')
+            return
+        m = Odometry()
+        m.header.stamp = stamp
+        m.header.frame_id = self._world_frame
+        m.child_frame_id = self._body_frame
+        pp, oo = m.pose.pose.position, m.pose.pose.orientation
+        pp.x, pp.y, pp.z = float(p[0]), float(p[1]), float(p[2])
+        oo.x, oo.y, oo.z, oo.w = (float(a) for a in q)
+        tl, ta = m.twist.twist.linear, m.twist.twist.angular
+        tl.x, tl.y, tl.z = (float(a) for a in v)
+        ta.x, ta.y, ta.z = (float(a) for a in w)
+        pub.publish(m)
+        self._last_msgs[key] = (pub, m)
 
     def _measure(self, k):
         """The sensor model's (state, specific force) at step k: sampled at the odom publish
