@@ -1,4 +1,6 @@
-"""run_sweep: parallel results in order, caching and resume, failures recorded, progress text."""
+"""run_sweep: parallel results in order (a local dask cluster), caching and resume,
+failures recorded, progress text. tests: test_sweep_cluster.py runs one on a cluster
+started from the command line and kills a worker."""
 import io
 import json
 import os
@@ -9,7 +11,7 @@ import pytest
 from cpg_bringup.analysis import progress, sweep
 
 
-# Module-level so spawned workers can import them by reference.
+# Module-level; the workers get them by value (cloudpickle: this module is not installed).
 def square(point):
     if point.get('marker_dir'):
         fd, _ = tempfile.mkstemp(dir=point['marker_dir'], prefix=f"{point['x']}.")
@@ -120,14 +122,3 @@ def test_analysis_modules_import_no_rclpy_and_no_pyplot():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == ''
-
-
-def test_a_sweep_from_stdin_is_refused_with_a_reason(tmp_path):
-    import subprocess
-    import sys
-    code = ('from cpg_bringup.analysis.sweep import run_sweep\n'
-            'from cpg_bringup.analysis.sweep import point_key\n'
-            f'run_sweep(point_key, [1, 2], {str(tmp_path)!r}, workers=2, progress=False)\n')
-    r = subprocess.run([sys.executable, '-'], input=code, capture_output=True, text=True)
-    assert r.returncode != 0
-    assert "__main__ is '<stdin>'" in r.stderr

@@ -1,33 +1,36 @@
-"""Parallel, cached, resumable parameter sweeps: `run_sweep`.
+"""Parallel, cached, resumable parameter sweeps on dask.distributed: `run_sweep`.
 
-`run_sweep(fn, points, cache_dir)` evaluates `fn(point)` for every point in
-worker processes (`concurrent.futures.ProcessPoolExecutor`, 'spawn' start
-method by default: no fork of a process that may hold threads or open
-matplotlib/ROS state). Each finished point is written at once, atomically, to
-``cache_dir/<key>.json`` where ``key`` is a SHA-256 of the point's canonical JSON
-(sorted keys, floats by `repr`), so an interrupted sweep run again reuses every
-finished point and runs only the rest.
+`run_sweep(fn, points, cache_dir)` evaluates `fn(point)` for every point as tasks of a
+`dask.distributed` cluster: a `LocalCluster` of worker processes sized to the machine
+(one thread each) by default, or a running cluster given by its scheduler's address
+(``scheduler='tcp://host:8786'``, or the environment variable ``CPG_DASK_SCHEDULER``;
+started with ``dask scheduler`` and ``dask worker ADDRESS``). Each finished point is
+written at once, atomically, by this process, to ``cache_dir/<key>.json`` where ``key`` is
+a SHA-256 of the point's canonical JSON (sorted keys, floats by `repr`), so an
+interrupted sweep run again reuses every finished point and runs only the rest, and the
+workers need no shared disk.
 
-A point whose `fn` raises, returns something that is not a JSON-serializable
-dict, or kills its worker process gives the result
-``{'error': '<Type>: <message>', 'traceback': '...'}``; the sweep goes on.
-Failed points are cached too (for inspection) but are run again on the next
-call unless ``retry_failed=False``.
+A worker that dies (killed, preempted, a segfault) loses no point: the scheduler runs its
+points again on the other workers. A point that keeps killing its workers (more than the
+scheduler's ``distributed.scheduler.allowed-failures``, 2 on the local cluster) gives
+``{'error': 'worker process died ... (KilledWorker)'}``; the sweep goes on. A point whose
+`fn` raises or returns something that is not a JSON-serializable dict gives
+``{'error': '<Type>: <message>', 'traceback': '...'}``. Failed points are cached too (for
+inspection) but are run again on the next call unless ``retry_failed=False``.
 
-Requirements on `fn`: a module-level function (picklable by reference, importable
-by a fresh interpreter); a script that calls `run_sweep` needs the usual
-``if __name__ == '__main__':`` guard. This module imports only the standard
-library, so workers start light; they run with one BLAS/OpenMP thread each
-(unless the environment already says otherwise) so that `workers` processes do
-not oversubscribe the cores.
+The result of a point does not depend on where it ran: the same function on the same
+point gives the same bits on any worker (the project's numerics are deterministic,
+seeded, and use no threads), so a sweep on a cluster equals the local one.
+
+Requirements on `fn`: a callable `fn(point) -> dict`, picklable (module-level functions of
+an installed package go by reference; others by value, with cloudpickle). The dashboard
+address is printed when the scheduler serves one (it needs `bokeh`). This module imports
+dask only when a sweep runs on a cluster, so importing it stays light.
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
-from concurrent.futures.process import BrokenProcessPool
 import hashlib
 import json
-import multiprocessing
 import os
 from pathlib import Path
 import tempfile
@@ -36,10 +39,10 @@ import traceback
 
 from .progress import ProgressBar
 
-_THREAD_VARS = ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS',
-                'NUMEXPR_NUM_THREADS')
-#: A point whose worker died this many times is run alone in its own process.
-_MAX_SHARED_CRASHES = 2
+#: The environment variable naming a running scheduler (`--scheduler` of the commands).
+SCHEDULER_ENV = 'CPG_DASK_SCHEDULER'
+#: Times a point may be on a worker that dies before it is declared a killer (local cluster).
+ALLOWED_FAILURES = 2
 
 
 def canonical(obj):
@@ -109,8 +112,9 @@ def _error_result(exc: BaseException, tb: str = '') -> dict:
     return {'error': f'{type(exc).__name__}: {exc}', 'traceback': tb}
 
 
-def _evaluate(fn, point, cpoint, cache_path: str | None) -> dict:
-    """Run one point (in a worker or in-process); never raises; writes the cache file."""
+def _compute(fn, point) -> dict:
+    """Run one point (in a worker or in this process); never raises: the cache record
+    {'result', 'elapsed_s', 'failed', 'finished_unix', 'pid'}."""
     t0 = time.monotonic()
     try:
         result = fn(point)
@@ -120,53 +124,56 @@ def _evaluate(fn, point, cpoint, cache_path: str | None) -> dict:
         json.dumps(result)  # fail here, not when caching
     except Exception as exc:  # noqa: BLE001 -- every failure becomes a result
         result = _error_result(exc, traceback.format_exc())
-    rec = {'point': cpoint, 'result': result, 'elapsed_s': time.monotonic() - t0,
-           'failed': 'error' in result, 'finished_unix': time.time()}
-    if cache_path is not None:
-        try:
-            _write_json_atomic(Path(cache_path), rec)
-        except (OSError, TypeError, ValueError) as exc:
-            result = dict(result)
-            result.setdefault('cache_warning', f'{type(exc).__name__}: {exc}')
+    return {'result': result, 'elapsed_s': time.monotonic() - t0, 'failed': 'error' in result,
+            'finished_unix': time.time(), 'pid': os.getpid()}
+
+
+def _store(cache_path, cpoint, rec) -> dict:
+    """Write a point's record to its cache file; its result (with a warning if not)."""
+    result = rec['result']
+    if cache_path is None:
+        return result
+    try:
+        _write_json_atomic(Path(cache_path), dict(rec, point=cpoint))
+    except (OSError, TypeError, ValueError) as exc:
+        result = dict(result)
+        result.setdefault('cache_warning', f'{type(exc).__name__}: {exc}')
     return result
 
 
-def _worker_init() -> None:
-    for var in _THREAD_VARS:
-        os.environ.setdefault(var, '1')
-
-
 def default_workers() -> int:
-    """Default number of worker processes: os.cpu_count()."""
+    """Default number of local worker processes: os.cpu_count()."""
     return os.cpu_count() or 1
 
 
 def run_sweep(fn, points, cache_dir, workers: int | None = None, desc: str = '',
               progress: bool = True, *, version: str = '', retry_failed: bool = True,
-              mp_context: str = 'spawn', stream=None) -> list:
+              scheduler: str | None = None, stream=None) -> list:
     """Evaluate `fn(point)` for each point, in parallel, caching each result on disk.
 
     Args:
-        fn: module-level callable `fn(point) -> dict` (JSON-serializable; numpy
-            scalars and arrays are converted).
+        fn: callable `fn(point) -> dict` (JSON-serializable; numpy scalars and arrays are
+            converted).
         points: sequence of JSON-serializable points (dicts, numbers, lists...).
             Equal points are evaluated once.
         cache_dir: directory for the per-point JSON files (created); None disables caching.
-        workers: number of processes (default `os.cpu_count()`); 1 or 0 runs
-            in this process (same caching and error capture, easier debugging).
+        workers: local worker processes (default `os.cpu_count()`); 1 or 0 runs in this
+            process (same caching and error capture, easier debugging). Ignored with a
+            scheduler (the cluster has its own).
         desc: label of the progress bar.
-        progress: show the progress bar on stderr.
+        progress: show the progress bar (and the dashboard address) on stderr.
         version: mixed into every key (see `point_key`).
         retry_failed: run again the points whose cached result is an error.
-        mp_context: multiprocessing start method, 'spawn' (default) or 'forkserver'.
+        scheduler: address of a running dask scheduler ('tcp://host:port'); default the
+            environment's CPG_DASK_SCHEDULER, else a LocalCluster of `workers` processes.
         stream: where the progress bar writes (default stderr).
 
     Returns:
         list of result dicts, one per point, in the order of `points`; a failed
         point's result is ``{'error': str, 'traceback': str}``.
 
-    KeyboardInterrupt cancels the points not started and re-raises; every
-    finished point is already on disk.
+    KeyboardInterrupt cancels the points not finished and re-raises; every finished point
+    is already on disk. A local cluster is always shut down before this returns.
     """
     points = list(points)
     cpoints = [canonical(p) for p in points]  # raises TypeError early on a bad point
@@ -208,87 +215,88 @@ def run_sweep(fn, points, cache_dir, workers: int | None = None, desc: str = '',
     if results:
         bar.set(n_cached, extra=note())
 
-    def done(k, res):
+    def done(k, rec):
         nonlocal n_failed
+        res = _store(path_of(k), cpoints[unique[k]], rec)
         results[k] = res
         if 'error' in res:
             n_failed += 1
         bar.update(1, extra=note())
 
+    scheduler = scheduler or os.environ.get(SCHEDULER_ENV) or None
     try:
         if workers is None:
             workers = default_workers()
-        if workers <= 1:
+        if not todo:
+            pass
+        elif workers <= 1 and scheduler is None:
             for k in todo:
-                i = unique[k]
-                done(k, _evaluate(fn, points[i], cpoints[i], path_of(k)))
+                done(k, _compute(fn, points[unique[k]]))
         else:
-            _check_main_importable(mp_context)
-            _run_pool(fn, points, cpoints, unique, todo, workers, mp_context, path_of, done)
+            _run_dask(fn, points, unique, todo, workers, scheduler, done, desc,
+                      bar if progress else None)
     finally:
         bar.close()
     return [dict(results[k]) for k in keys]
 
 
-def _check_main_importable(mp_context: str) -> None:
-    """Spawned workers re-run the main script by path; refuse early when there is none.
-
-    Otherwise every point would fail in its worker (e.g. a sweep started from
-    `python - < script` or a notebook cell saved nowhere) and be cached as an error.
-    """
-    import sys
-    main = sys.modules.get('__main__')
-    path = getattr(main, '__file__', None)
-    if mp_context in ('spawn', 'forkserver') and path and not os.path.isfile(path):
-        raise RuntimeError(f'run_sweep: worker processes ({mp_context}) re-import the main '
-                           f'script, but __main__ is {path!r}, not a file; run the sweep '
-                           'from a script file or a module (python -m ...), or pass workers=1')
-
-
-def _run_pool(fn, points, cpoints, unique, todo, workers, mp_context, path_of, done):
-    ctx = multiprocessing.get_context(mp_context)
-    crashes = {k: 0 for k in todo}
-    pending = list(todo)
-    while pending:
-        shared = [k for k in pending if crashes[k] < _MAX_SHARED_CRASHES]
-        alone = [k for k in pending if crashes[k] >= _MAX_SHARED_CRASHES]
-        pending = []
-        # points that already killed shared pools: one process each, so they hurt no other
-        for k in alone:
-            i = unique[k]
-            with cf.ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init) as ex:
-                try:
-                    res = ex.submit(_evaluate, fn, points[i], cpoints[i], path_of(k)).result()
-                except BrokenProcessPool as exc:
-                    res = {'error': f'worker process died (BrokenProcessPool: {exc}); '
-                                    f'the point crashed its process {crashes[k] + 1} times',
-                           'traceback': ''}
-                except Exception as exc:  # noqa: BLE001 -- e.g. fn or point not picklable
-                    res = _error_result(exc, traceback.format_exc())
-            done(k, res)
-        if not shared:
-            break
-        ex = cf.ProcessPoolExecutor(min(workers, len(shared)), mp_context=ctx,
-                                    initializer=_worker_init)
-        try:
-            futs = {ex.submit(_evaluate, fn, points[unique[k]], cpoints[unique[k]],
-                              path_of(k)): k for k in shared}
-            for fut in cf.as_completed(futs):
-                k = futs[fut]
-                try:
-                    res = fut.result()
-                except BrokenProcessPool:
-                    crashes[k] += 1
-                    pending.append(k)
-                    continue
-                except Exception as exc:  # noqa: BLE001 -- pickling errors and the like
-                    res = _error_result(exc, traceback.format_exc())
-                done(k, res)
-        except BaseException:
-            ex.shutdown(wait=False, cancel_futures=True)
-            raise
+def _run_dask(fn, points, unique, todo, workers, scheduler, done, desc, bar):
+    import dask
+    from distributed import as_completed, Client, LocalCluster
+    cluster = None
+    with dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES}):
+        if scheduler is None:
+            import logging
+            cluster = LocalCluster(n_workers=min(workers, len(todo)), threads_per_worker=1,
+                                   processes=True, silence_logs=logging.ERROR,
+                                   dashboard_address=':0' if _has_bokeh() else None)
+            client = Client(cluster)
         else:
-            ex.shutdown(wait=True)
+            client = Client(scheduler, timeout='30s')
+    futures = {}
+    try:
+        link = _dashboard(client)
+        if link and bar is not None:
+            print(f'dask dashboard: {link}', file=bar.stream, flush=True)
+        tag = (desc or 'sweep').replace(' ', '_')
+        for k in todo:
+            f = client.submit(_compute, fn, points[unique[k]], key=f'{tag}-{k}', pure=False)
+            futures[f] = k
+        for f in as_completed(list(futures)):
+            k = futures[f]
+            if f.status == 'finished':
+                rec = f.result()
+            else:
+                exc = f.exception()
+                name = type(exc).__name__
+                text = (f'worker process died while running this point ({name}: {exc}); '
+                        'the scheduler ran it again until allowed-failures')
+                rec = {'result': {'error': text if name == 'KilledWorker' else
+                                  f'{name}: {exc}', 'traceback': ''},
+                       'elapsed_s': 0.0, 'failed': True, 'finished_unix': time.time(),
+                       'pid': None}
+            done(k, rec)
+    except BaseException:
+        client.cancel(list(futures), force=True)
+        raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _has_bokeh() -> bool:
+    import importlib.util
+    return importlib.util.find_spec('bokeh') is not None
+
+
+def _dashboard(client):
+    """The dashboard's address, or None when the scheduler serves none."""
+    try:
+        services = client.scheduler_info().get('services', {})
+        return client.dashboard_link if 'dashboard' in services else None
+    except Exception:  # noqa: BLE001 -- a missing dashboard is no error
+        return None
 
 
 def load_results(points, cache_dir, version: str = '') -> list:
@@ -308,4 +316,4 @@ def is_failure(result) -> bool:
 
 
 __all__ = ['run_sweep', 'point_key', 'canonical', 'load_results', 'is_failure',
-           'default_workers']
+           'default_workers', 'SCHEDULER_ENV']
