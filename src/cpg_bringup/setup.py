@@ -28,6 +28,7 @@ setup(
             'cpg_trim = cpg_bringup.trim:main',
             'cpg_param = cpg_bringup.param_cli:main',
             'live_view = cpg_bringup.live_view:main',
+            'cpg_montecarlo = cpg_bringup.studies.montecarlo:main',
         ],
     },
 )
