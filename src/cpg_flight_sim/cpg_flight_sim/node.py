@@ -1315,6 +1315,10 @@ class FlightSimNode(Node):
                 float(a) for a in f)
             gs = sim.imu_noise.gyro_std_rad_s ** 2
             as_ = sim.imu_noise.accel_std_m_s2 ** 2
+            if meas is not None:        # the sensor model's white noise on top
+                sp = self._sensor.params
+                gs += sp.gyro.white_std ** 2
+                as_ += sp.accel.white_std ** 2
             m.angular_velocity_covariance[0] = m.angular_velocity_covariance[4] = \
                 m.angular_velocity_covariance[8] = gs
             m.linear_acceleration_covariance[0] = m.linear_acceleration_covariance[4] = \
