@@ -6,7 +6,10 @@ the page generated from the montecarlo.json files.
     python -m cpg_bringup.studies.robustness doc --out runs/robustness
 
 `run` flies the conditions below (each a `cpg_montecarlo` run in OUT/<condition>/; a rerun
-resumes from their caches); `doc` writes docs/robustness.md's results section (between
+resumes from their caches) for the main flight (config/scenarios/paper_flight.yaml), and
+the main conditions for a commanded flight (OUT/commanded/<condition>/: the setpoint
+sequence `cpg_bringup.commanded` draws with seed 1, six steps, written to
+OUT/commanded_flight.yaml); `doc` writes docs/robustness.md's results section (between
 its markers), the README's robustness table, the figures docs/figures/robustness_*.png
 and docs/figures/dryden_psd.png, and docs/figures/robustness_summary.json (the numbers).
 """
@@ -41,15 +44,38 @@ BEGIN = '<!-- robustness-results:begin (python -m cpg_bringup.studies.robustness
 END = '<!-- robustness-results:end -->'
 
 
+def commanded_scenario(path: pathlib.Path) -> pathlib.Path:
+    """The commanded flight's scenario file (setpoint steps; cpg_bringup.commanded)."""
+    import numpy as np
+    import yaml
+
+    from cpg_controller.envelope import load_default
+
+    from ..commanded import random_sequence, sequence_scenario
+    seq = random_sequence(np.random.default_rng(1), load_default().box(), steps=6)
+    from ..analysis.sweep import canonical
+    data = canonical(sequence_scenario(seq, 'commanded_flight'))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text('# A commanded flight: setpoint steps drawn by cpg_bringup.commanded '
+                    '(seed 1, 6 steps)\n' + yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
 def run(args) -> int:
     from .montecarlo import main as montecarlo
     out = pathlib.Path(args.out)
-    for name, _, extra, main in CONDITIONS:
+    jobs = [(args.scenario, out / name, name, extra, main)
+            for name, _, extra, main in CONDITIONS]
+    if not args.no_commanded:
+        cmd = commanded_scenario(out / 'commanded_flight.yaml')
+        jobs += [(str(cmd), out / 'commanded' / name, f'commanded/{name}', extra, True)
+                 for name, _, extra, main in CONDITIONS if main]
+    for scenario, where, name, extra, main in jobs:
         if args.only and name not in args.only:
             continue
         n = args.n if main else args.n_scan
-        argv = ['--scenario', args.scenario, '--n', str(n), '--seed', str(args.seed),
-                '--out', str(out / name), *extra]
+        argv = ['--scenario', scenario, '--n', str(n), '--seed', str(args.seed),
+                '--out', str(where), *extra]
         if args.scheduler:
             argv += ['--scheduler', args.scheduler]
         if args.workers:
@@ -60,11 +86,11 @@ def run(args) -> int:
     return 0
 
 
-def _load(out: pathlib.Path):
+def _load(out: pathlib.Path, main_only: bool = False):
     studies = []
     for name, what, extra, main in CONDITIONS:
         f = out / name / 'montecarlo.json'
-        if f.exists():
+        if f.exists() and (main or not main_only):
             studies.append((name, what, extra, json.loads(f.read_text())))
     return studies
 
@@ -90,15 +116,23 @@ HEADER = ('| condition | cpg_montecarlo | flights | success fraction | failures 
           'final position [m] |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |')
 
 
-def results_markdown(studies) -> str:
+def _table(studies) -> list:
+    s0 = studies[0][3]
+    return [f"Scenario `{s0['scenario']}` ({s0['duration_s']:g} s), seed {s0['seed']}:", '',
+            HEADER] + [_row(*st) for st in studies]
+
+
+def results_markdown(studies, commanded) -> str:
     if not studies:
         return '(no results: run `python -m cpg_bringup.studies.robustness run` first)'
-    s0 = studies[0][3]
-    lines = [f"Scenario `{s0['scenario']}` ({s0['duration_s']:g} s), seed {s0['seed']}; "
-             'tracking errors against the nominal flight, medians over the flights that '
-             'finished (not ground or diverged); generated from the montecarlo.json files by '
-             '`python -m cpg_bringup.studies.robustness doc`.', '', HEADER]
-    lines += [_row(*st) for st in studies]
+    lines = ['Generated from the montecarlo.json files by `python -m '
+             'cpg_bringup.studies.robustness doc`. Tracking errors are against the nominal '
+             '(undisturbed) flight, medians over the flights that finished (not ground or '
+             'diverged); the failure columns count the outcomes defined above.', '']
+    lines += _table(studies)
+    if commanded:
+        lines += ['', 'The commanded flight (setpoint steps, OUT/commanded_flight.yaml):', '']
+        lines += _table(commanded)
     lines += ['', '![success fraction](figures/robustness_success.png)', '',
               '![crash times](figures/robustness_crash_times.png)']
     return '\n'.join(lines)
@@ -190,16 +224,23 @@ def _replace_between(path: pathlib.Path, text: str, begin=BEGIN, end=END) -> Non
 
 
 def doc(args) -> int:
-    studies = _load(pathlib.Path(args.out))
+    out = pathlib.Path(args.out)
+    studies = _load(out)
+    commanded = _load(out / 'commanded', main_only=True)
     fig_dir = ROOT / 'docs' / 'figures'
-    figures(studies, fig_dir)
-    _replace_between(ROOT / 'docs' / 'robustness.md', results_markdown(studies))
+    figures(studies + [(f'commanded/{a}', f'commanded: {b}', c, d)
+                       for a, b, c, d in commanded], fig_dir)
+    _replace_between(ROOT / 'docs' / 'robustness.md', results_markdown(studies, commanded))
     main = [st for st in studies if any(c[0] == st[0] and c[3] for c in CONDITIONS)]
-    readme = [HEADER] + [_row(*st) for st in main] if main else ['(no results)']
+    readme = _table(main) if main else ['(no results)']
+    if commanded:
+        readme += [''] + _table(commanded)
     _replace_between(ROOT / 'README.md', '\n'.join(readme),
                      '<!-- robustness-table:begin (python -m cpg_bringup.studies.robustness '
                      'doc) -->', '<!-- robustness-table:end -->')
     summary = {st[0]: {k: v for k, v in st[3].items() if k != 'flights'} for st in studies}
+    summary.update({f'commanded/{st[0]}': {k: v for k, v in st[3].items() if k != 'flights'}
+                    for st in commanded})
     (fig_dir / 'robustness_summary.json').write_text(
         json.dumps(summary, indent=1, sort_keys=True) + '\n')
     print(f'docs/robustness.md, README.md, docs/figures: {len(studies)} conditions')
@@ -218,6 +259,7 @@ def main(argv=None) -> int:
     r.add_argument('--scheduler', default=None)
     r.add_argument('--workers', type=int, default=None)
     r.add_argument('--only', nargs='*', default=None)
+    r.add_argument('--no-commanded', action='store_true')
     d = sub.add_parser('doc')
     d.add_argument('--out', default=str(ROOT / 'runs' / 'robustness'))
     args = ap.parse_args(argv)
