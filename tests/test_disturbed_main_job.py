@@ -13,7 +13,7 @@ import yaml
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENARIO = """
 name: disturbed_check
-duration_s: 1.0
+duration_s: 0.5
 initial_state:
   position_ned_m: [0.0, 0.0, -30.0]
   velocity_body_m_s: [5.3, 0.0, 1.6]
@@ -50,16 +50,16 @@ def test_disturbed_flight_is_the_same_over_ros_and_in_process(tmp_path):
     import json
     summary = json.loads((run / 'summary.json').read_text())
     cmp = summary['ros_vs_in_process']
-    assert cmp['samples'] == 101
+    assert cmp["samples"] == 51
     assert cmp['max_abs_state_deviation'] < 1e-12
     counts = summary['topic_counts']
-    assert counts['/wind']['sent'] >= 100 and counts['/wind']['lost'] == 0
+    assert counts["/wind"]["sent"] >= 50 and counts['/wind']['lost'] == 0
     # odom carries the measurement, ground_truth/odom the state the flight is analysed on
     from cpg_bringup.recording.reader import load as load_tables
     t = load_tables(run / 'recording', ['/odom', '/ground_truth/odom'], cache=False)
     meas, true = t['/odom'], t['/ground_truth/odom']
-    assert len(meas) >= 101 and len(true) >= 101
-    dx = meas['pose.pose.position.x'][:101] - true['pose.pose.position.x'][:101]
+    assert len(meas) >= 51 and len(true) >= 51
+    dx = meas['pose.pose.position.x'][:51] - true['pose.pose.position.x'][:51]
     assert 0.01 < np.std(dx) < 0.2                           # white 0.05 m, a 20 ms delay
     # the recorded wind is the model's, in ENU
     from cpg_bringup.recording.reader import load

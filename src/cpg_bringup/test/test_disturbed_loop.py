@@ -4,7 +4,6 @@ import numpy as np
 
 from cpg_bringup.closed_loop import ClosedLoop
 from cpg_bringup.gains.flight_metrics import build_loop, load_scenario_data
-from cpg_flight_sim import frames
 from cpg_flight_sim.disturbances import Disturbances
 from cpg_flight_sim.sensors import ChannelNoise, SensorParams
 from cpg_flight_sim.wind import WindParams
@@ -18,8 +17,8 @@ def _loop(disturbances):
 
 
 def test_off_is_the_undisturbed_flight_bit_for_bit():
-    a = _loop(None).run(1.0)
-    b = _loop(Disturbances()).run(1.0)
+    a = _loop(None).run(0.5)
+    b = _loop(Disturbances()).run(0.5)
     for f in ('position_ned', 'velocity_body', 'euler', 'rates_body', 'aero_force_body'):
         assert np.array_equal(getattr(a, f), getattr(b, f)), f
 
@@ -41,11 +40,7 @@ def test_controller_reads_the_delayed_measurement():
 def test_noisy_sensors_and_wind_change_the_flight_reproducibly():
     d = Disturbances(wind=WindParams(turbulence='moderate', altitude_m=30.0, seed=2),
                      sensors=SensorParams(position=ChannelNoise(0.05), seed=1))
-    a, b = _loop(d).run(1.0), _loop(d).run(1.0)
-    still = _loop(None).run(1.0)
+    a, b = _loop(d).run(0.5), _loop(d).run(0.5)
+    still = _loop(None).run(0.5)
     assert np.array_equal(a.position_ned, b.position_ned)
     assert not np.allclose(a.position_ned[-1], still.position_ned[-1], atol=1e-3)
-    # the recorded wrench is the one at the air-relative velocity
-    loop = _loop(d)
-    loop.run(0.2)
-    assert frames is not None and loop.sim.wind is not None

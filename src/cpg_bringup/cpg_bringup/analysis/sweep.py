@@ -12,7 +12,7 @@ workers need no shared disk.
 
 A worker that dies (killed, preempted, a segfault) loses no point: the scheduler runs its
 points again on the other workers. A point that keeps killing its workers (more than the
-scheduler's ``distributed.scheduler.allowed-failures``, 2 on the local cluster) gives
+scheduler's ``distributed.scheduler.allowed-failures``, 1 on the local cluster) gives
 ``{'error': 'worker process died ... (KilledWorker)'}``; the sweep goes on. A point whose
 `fn` raises or returns something that is not a JSON-serializable dict gives
 ``{'error': '<Type>: <message>', 'traceback': '...'}``. Failed points are cached too (for
@@ -22,10 +22,13 @@ The result of a point does not depend on where it ran: the same function on the 
 point gives the same bits on any worker (the project's numerics are deterministic,
 seeded, and use no threads), so a sweep on a cluster equals the local one.
 
-Requirements on `fn`: a callable `fn(point) -> dict`, picklable (module-level functions of
-an installed package go by reference; others by value, with cloudpickle). The dashboard
-address is printed when the scheduler serves one (it needs `bokeh`). This module imports
-dask only when a sweep runs on a cluster, so importing it stays light.
+Requirements on `fn`: a callable `fn(point) -> dict`, picklable: a module-level function
+goes by reference (the workers import its module: the project's modules, or the caller's
+own when the workers share its sys.path, as a LocalCluster's do), a closure or lambda by
+value (cloudpickle). The dashboard
+address is printed when the scheduler serves one (its pages need `bokeh`, which is not a
+requirement). This module imports dask only when a sweep runs on a cluster, so importing
+it stays light.
 """
 from __future__ import annotations
 
@@ -41,8 +44,9 @@ from .progress import ProgressBar
 
 #: The environment variable naming a running scheduler (`--scheduler` of the commands).
 SCHEDULER_ENV = 'CPG_DASK_SCHEDULER'
-#: Times a point may be on a worker that dies before it is declared a killer (local cluster).
-ALLOWED_FAILURES = 2
+#: Deaths of workers running a point that it survives (rerun elsewhere); one more and it is
+#: declared their killer (KilledWorker). For clusters this process starts (LocalCluster).
+ALLOWED_FAILURES = 1
 
 
 def canonical(obj):
@@ -291,7 +295,10 @@ def _has_bokeh() -> bool:
 
 
 def _dashboard(client):
-    """The dashboard's address, or None when the scheduler serves none."""
+    """The dashboard's address, or None when the scheduler serves none (its pages need
+    bokeh: without it here, the scheduler, of the same environment, serves only a notice)."""
+    if not _has_bokeh():
+        return None
     try:
         services = client.scheduler_info().get('services', {})
         return client.dashboard_link if 'dashboard' in services else None
