@@ -3,7 +3,8 @@ vehicle variation, in one process each, on dask (docs/robustness.md).
 
     cpg_montecarlo --scenario paper_flight --n 100 --seed 0 --turbulence light --out DIR
         [--steady E,N,U] [--gust T0,DURATION,E,N,U ...] [--sensor-noise LEVEL]
-        [--sensor-delay-s D] [--vary SPREAD] [--vary-factors mass,span,...]
+        [--sensor-channels position,...] [--sensor-delay-s D] [--vary SPREAD]
+        [--vary-factors mass,span,...]
         [--duration-s T] [--scheduler ADDRESS] [--workers W]
 
 Flight i's seeds come from numpy's SeedSequence of (seed, i, stream): stream 0 the
@@ -88,6 +89,12 @@ def build_loop(point, disturbed: bool = True):
         sensors = SensorParams.scaled(s['level'], seed=point['seeds']['sensors'],
                                       delay_s=s['delay_s']) \
             if s['level'] > 0 or s['delay_s'] > 0 else SensorParams()
+        if s.get('channels'):
+            from dataclasses import replace
+
+            from cpg_flight_sim.sensors import CHANNELS, ChannelNoise
+            sensors = replace(sensors, **{c: ChannelNoise() for c in CHANNELS
+                                          if c not in s['channels']})
         dist = Disturbances(wind=wind, sensors=sensors)
         vehicle = apply_factors(vehicle, point['factors'])
     return ClosedLoop(scenario=scenario, settings=settings, vehicle=vehicle, network=network,
@@ -113,7 +120,8 @@ def fly_point(point) -> dict:
     t0, alt0, e0, v0, p0 = _nominal(point)
     log = build_loop(point).run(point['duration_s'])
     t, alt, e, v, p = _series(log)
-    n = t.size
+    n = min(t.size, t0.size)
+    t, alt, e, v, p = t[:n], alt[:n], e[:n], v[:n], p[:n]
     term = log.termination
     d_roll = e[:, 0] - e0[:n, 0]
     out = {'t_end_s': float(t[-1]), 'termination': term}
@@ -156,7 +164,9 @@ def make_points(args, scenario_file, scenario) -> list:
             'wind': {'steady_ned_m_s': [n_, e, -u], 'turbulence': args.turbulence,
                      **({'w20_m_s': args.w20_m_s} if args.w20_m_s > 0 else {}),
                      'airspeed_m_s': max(speed, 1.0), 'altitude_m': alt, 'gusts': gusts},
-            'sensors': {'level': args.sensor_noise, 'delay_s': args.sensor_delay_s},
+            'sensors': dict({'level': args.sensor_noise, 'delay_s': args.sensor_delay_s},
+                            **({'channels': list(args.sensor_channels)}
+                               if args.sensor_channels else {})),
             'factors': factors})
     return points
 
@@ -190,6 +200,12 @@ def run(args) -> dict:
     if args.duration_s is None:
         args.duration_s = float(scenario.duration_s)
     points = make_points(args, scenario_file, scenario)
+    nominal = build_loop(dict(points[0], duration_s=args.duration_s),
+                         disturbed=False).run(args.duration_s)
+    if nominal.termination:
+        raise ValueError(f'the undisturbed flight of {scenario.name} ends at '
+                         f't = {nominal.t[-1]:.2f} s ({nominal.termination}): no reference '
+                         'to judge disturbed flights against')
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = run_sweep(fly_point, points, out / 'cache', workers=args.workers,
@@ -207,7 +223,9 @@ def run(args) -> dict:
              'disturbances': {'turbulence': args.turbulence, 'w20_m_s': args.w20_m_s,
                               'steady_enu_m_s': args.steady,
                               'gusts_enu': args.gust, 'sensor_noise': args.sensor_noise,
-                              'sensor_delay_s': args.sensor_delay_s, 'vary': args.vary,
+                              'sensor_delay_s': args.sensor_delay_s,
+                              'sensor_channels': list(args.sensor_channels or []),
+                              'vary': args.vary,
                               'vary_factors': list(args.vary_factors or []),
                               'turbulence_airspeed_m_s': points[0]['wind']['airspeed_m_s']
                               if points else None,
@@ -293,6 +311,8 @@ def parser() -> argparse.ArgumentParser:
                     metavar='T0,DURATION,E,N,U', help='a 1-cosine gust [s, s, m/s ENU]')
     ap.add_argument('--sensor-noise', type=float, default=0.0, metavar='LEVEL',
                     help='sensor noise level (1.0: the nominal set of docs/robustness.md)')
+    ap.add_argument('--sensor-channels', type=lambda s: s.split(','), default=None,
+                    help='only these channels noisy (position,velocity,attitude,gyro,accel)')
     ap.add_argument('--sensor-delay-s', type=float, default=0.0)
     ap.add_argument('--vary', type=float, default=0.0, metavar='SPREAD',
                     help='vehicle factors uniform in [1 - SPREAD, 1 + SPREAD]')
@@ -314,6 +334,11 @@ def main(argv=None) -> int:
         return 2
     try:
         from cpg_flight_sim.variation import FACTORS
+        from cpg_flight_sim.sensors import CHANNELS
+        bad_ch = [c for c in (args.sensor_channels or []) if c not in CHANNELS]
+        if bad_ch:
+            raise ValueError(f'unknown --sensor-channels {bad_ch}; accepted: '
+                             f'{", ".join(CHANNELS)}')
         bad = [f for f in (args.vary_factors or []) if f not in FACTORS]
         if bad:
             raise ValueError(f'unknown --vary-factors {bad}; accepted: {", ".join(FACTORS)}')

@@ -3,13 +3,14 @@ the page generated from the montecarlo.json files.
 
     python -m cpg_bringup.studies.robustness run --out runs/robustness [--n 100] [--n-scan 20]
         [--scheduler ADDRESS] [--workers W]
-    python -m cpg_bringup.studies.robustness doc --out runs/robustness
+    python -m cpg_bringup.studies.robustness doc --out runs/robustness [--also DIR ...]
 
 `run` flies the conditions below (each a `cpg_montecarlo` run in OUT/<condition>/; a rerun
-resumes from their caches) for the main flight (config/scenarios/paper_flight.yaml), and
-the main conditions for a commanded flight (OUT/commanded/<condition>/: the setpoint
-sequence `cpg_bringup.commanded` draws with seed 1, six steps, written to
-OUT/commanded_flight.yaml); `doc` writes docs/robustness.md's results section (between
+resumes from their caches) for the main flight (config/scenarios/paper_flight.yaml); with
+--commanded also the main conditions for a commanded flight (OUT/commanded/<condition>/:
+the setpoint sequence `cpg_bringup.commanded` draws with seed 1, six steps, written to
+OUT/commanded_flight.yaml; cpg_montecarlo refuses it while its undisturbed flight does not
+finish); `doc` writes docs/robustness.md's results section (between
 its markers), the README's robustness table, the figures docs/figures/robustness_*.png
 and docs/figures/dryden_psd.png, and docs/figures/robustness_summary.json (the numbers).
 """
@@ -22,7 +23,8 @@ import pathlib
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[4]
-# (name, what, cpg_montecarlo arguments, main study: n = --n, else --n-scan)
+# (name, what, cpg_montecarlo arguments, main study: n = --n; False: --n-scan; None: one
+# flight, a deterministic condition)
 CONDITIONS = [
     ('light', 'light turbulence (W20 = 15 kt)', ['--turbulence', 'light'], True),
     ('moderate', 'moderate turbulence (W20 = 30 kt)', ['--turbulence', 'moderate'], True),
@@ -35,10 +37,19 @@ CONDITIONS = [
     ('w20_4', 'turbulence W20 = 4 m/s', ['--w20-m-s', '4'], False),
     ('sensors_0.01', 'sensor noise, 0.01 x the nominal set', ['--sensor-noise', '0.01'], False),
     ('sensors_0.1', 'sensor noise, 0.1 x the nominal set', ['--sensor-noise', '0.1'], False),
+    ('sensors_posvel', 'sensor noise, the nominal set on position and velocity only',
+     ['--sensor-noise', '1', '--sensor-channels', 'position,velocity'], False),
+    ('sensors_attgyro_0.01', 'sensor noise, 0.01 x the nominal set on attitude and gyro only',
+     ['--sensor-noise', '0.01', '--sensor-channels', 'attitude,gyro'], False),
     ('delay_10ms', 'sensor delay 10 ms (one control period), no noise',
      ['--sensor-delay-s', '0.01'], False),
     ('vary1', '+-1 % vehicle variation', ['--vary', '0.01'], False),
     ('vary3', '+-3 % vehicle variation', ['--vary', '0.03'], False),
+    ('crosswind_0.1', 'steady crosswind 0.1 m/s (from the west)', ['--steady', '0.1,0,0'],
+     None),
+    ('headwind_0.1', 'steady headwind 0.1 m/s', ['--steady', '0,-0.1,0'], None),
+    ('updraft_0.05', 'steady updraft 0.05 m/s', ['--steady', '0,0,0.05'], None),
+    ('downdraft_0.05', 'steady downdraft 0.05 m/s', ['--steady', '0,0,-0.05'], None),
 ]
 BEGIN = '<!-- robustness-results:begin (python -m cpg_bringup.studies.robustness doc) -->'
 END = '<!-- robustness-results:end -->'
@@ -66,14 +77,14 @@ def run(args) -> int:
     out = pathlib.Path(args.out)
     jobs = [(args.scenario, out / name, name, extra, main)
             for name, _, extra, main in CONDITIONS]
-    if not args.no_commanded:
+    if args.commanded:
         cmd = commanded_scenario(out / 'commanded_flight.yaml')
         jobs += [(str(cmd), out / 'commanded' / name, f'commanded/{name}', extra, True)
                  for name, _, extra, main in CONDITIONS if main]
     for scenario, where, name, extra, main in jobs:
         if args.only and name not in args.only:
             continue
-        n = args.n if main else args.n_scan
+        n = args.n if main else (1 if main is None else args.n_scan)
         argv = ['--scenario', scenario, '--n', str(n), '--seed', str(args.seed),
                 '--out', str(where), *extra]
         if args.scheduler:
@@ -122,7 +133,7 @@ def _table(studies) -> list:
             HEADER] + [_row(*st) for st in studies]
 
 
-def results_markdown(studies, commanded) -> str:
+def results_markdown(studies, commanded, also=()) -> str:
     if not studies:
         return '(no results: run `python -m cpg_bringup.studies.robustness run` first)'
     lines = ['Generated from the montecarlo.json files by `python -m '
@@ -133,6 +144,9 @@ def results_markdown(studies, commanded) -> str:
     if commanded:
         lines += ['', 'The commanded flight (setpoint steps, OUT/commanded_flight.yaml):', '']
         lines += _table(commanded)
+    for other in also:
+        if other:
+            lines += [''] + _table(other)
     lines += ['', '![success fraction](figures/robustness_success.png)', '',
               '![crash times](figures/robustness_crash_times.png)']
     return '\n'.join(lines)
@@ -145,22 +159,25 @@ def figures(studies, fig_dir: pathlib.Path) -> None:
     import numpy as np
     fig_dir.mkdir(parents=True, exist_ok=True)
     if studies:
-        fig, ax = plt.subplots(figsize=(9, 4))
+        fig, ax = plt.subplots(figsize=(10, 0.3 * len(studies) + 1.2))
         names = [st[1] for st in studies]
-        frac = [st[3]['success_fraction'] for st in studies]
-        n = [st[3]['n'] for st in studies]
-        err = [1.96 * math.sqrt(max(f * (1 - f), 0.25 / k) / k) for f, k in zip(frac, n)]
-        ax.barh(range(len(names)), frac, xerr=err, color='C0')
+        frac = np.array([st[3]['success_fraction'] for st in studies])
+        n = np.array([st[3]['n'] for st in studies], dtype=float)
+        lo, hi = wilson_interval(frac, n)
+        ax.barh(range(len(names)), frac, color='C0')
+        ax.errorbar(frac, range(len(names)), xerr=[frac - lo, hi - frac], fmt='none',
+                    ecolor='k', lw=0.8, capsize=2)
         ax.set_yticks(range(len(names)))
-        ax.set_yticklabels([f'{a} (n={k})' for a, k in zip(names, n)], fontsize=7)
+        ax.set_yticklabels([f'{a} (n={int(k)})' for a, k in zip(names, n)], fontsize=7)
         ax.set_xlim(0, 1)
         ax.invert_yaxis()
-        ax.set_xlabel('success fraction (95 % interval)')
+        ax.set_xlabel('success fraction (Wilson 95 % interval)')
         ax.set_title(f"{studies[0][3]['scenario']}: success under disturbances")
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.36, right=0.98, bottom=0.8 / fig.get_figheight(),
+                            top=1 - 0.4 / fig.get_figheight())
         fig.savefig(fig_dir / 'robustness_success.png', dpi=90)
         plt.close(fig)
-        fig, ax = plt.subplots(figsize=(9, 4))
+        fig, ax = plt.subplots(figsize=(10, 0.3 * len(studies) + 1.2))
         for i, st in enumerate(studies):
             t = [f['t_end_s'] for f in st[3]['flights'] if f['outcome'] in ('ground', 'diverged')]
             if t:
@@ -174,10 +191,21 @@ def figures(studies, fig_dir: pathlib.Path) -> None:
             ax.axvline(t_ev, color='0.7', lw=0.8)
         ax.set_title('when the failed flights ended (lines: flapping 1.5 s, turn 10 s, way '
                      'back 20 s)')
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.36, right=0.98, bottom=0.8 / fig.get_figheight(),
+                            top=1 - 0.4 / fig.get_figheight())
         fig.savefig(fig_dir / 'robustness_crash_times.png', dpi=90)
         plt.close(fig)
     psd_figure(fig_dir / 'dryden_psd.png')
+
+
+def wilson_interval(frac, n, z: float = 1.96):
+    """Wilson score interval (lo, hi) of success fractions frac out of n flights."""
+    import numpy as np
+    frac, n = np.asarray(frac, float), np.asarray(n, float)
+    d = 1.0 + z * z / n
+    c = (frac + z * z / (2 * n)) / d
+    h = z * np.sqrt(frac * (1 - frac) / n + z * z / (4 * n * n)) / d
+    return np.clip(c - h, 0.0, 1.0), np.clip(c + h, 0.0, 1.0)
 
 
 def psd_figure(path: pathlib.Path) -> None:
@@ -190,6 +218,7 @@ def psd_figure(path: pathlib.Path) -> None:
 
     from cpg_flight_sim.wind import dryden_psd, WindField, WindParams
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True)
+    titles = {c: [] for c in 'uvw'}
     for alt, ls in ((3.0, '-'), (30.0, '--')):
         f = WindField(WindParams(turbulence='moderate', altitude_m=alt, airspeed_m_s=4.5,
                                  seed=1), 0.02)
@@ -201,7 +230,8 @@ def psd_figure(path: pathlib.Path) -> None:
             ax.loglog(fr[1:], pxx[1:], lw=0.6, alpha=0.7,
                       label=f'simulated, h = {alt:g} m (L = {L:.0f} m)')
             ax.loglog(fr[1:], model[1:], 'k' + ls, lw=1.0, label=f'Dryden, h = {alt:g} m')
-            ax.set_title(f'{comp}: sigma = {sg:.2f} m/s')
+            titles[comp].append(f'{sg:.2f} m/s at {alt:g} m')
+            ax.set_title(f"{comp}: sigma = {', '.join(titles[comp])}", fontsize=9)
             ax.set_xlabel('frequency [Hz]')
     axes[0].set_ylabel('PSD [(m/s)^2/Hz]')
     axes[0].legend(fontsize=7)
@@ -230,7 +260,9 @@ def doc(args) -> int:
     fig_dir = ROOT / 'docs' / 'figures'
     figures(studies + [(f'commanded/{a}', f'commanded: {b}', c, d)
                        for a, b, c, d in commanded], fig_dir)
-    _replace_between(ROOT / 'docs' / 'robustness.md', results_markdown(studies, commanded))
+    also = [_load(pathlib.Path(d)) for d in args.also]
+    _replace_between(ROOT / 'docs' / 'robustness.md',
+                     results_markdown(studies, commanded, also))
     main = [st for st in studies if any(c[0] == st[0] and c[3] for c in CONDITIONS)]
     readme = _table(main) if main else ['(no results)']
     if commanded:
@@ -259,9 +291,11 @@ def main(argv=None) -> int:
     r.add_argument('--scheduler', default=None)
     r.add_argument('--workers', type=int, default=None)
     r.add_argument('--only', nargs='*', default=None)
-    r.add_argument('--no-commanded', action='store_true')
+    r.add_argument('--commanded', action='store_true')
     d = sub.add_parser('doc')
     d.add_argument('--out', default=str(ROOT / 'runs' / 'robustness'))
+    d.add_argument('--also', nargs='*', default=[],
+                   help='more study folders (another scenario), each its own table')
     args = ap.parse_args(argv)
     return run(args) if args.cmd == 'run' else doc(args)
 
