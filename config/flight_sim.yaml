@@ -32,3 +32,18 @@ flight_sim:
     body_frame_id: base_link
     realtime_deadline_s: 0.001      # realtime: a step ready later than this after it fell due is a miss
     max_steps_per_callback: 2000
+    # Wind (docs/robustness.md), off: steady wind ENU [m/s], Dryden turbulence
+    # (none | light | moderate | severe, or W20 [m/s]), 1-cosine gusts (start, duration,
+    # east, north, up per gust; [0.0] = none). Published on `wind` while on.
+    wind_steady_enu_m_s: [0.0, 0.0, 0.0]
+    wind_turbulence: none
+    wind_turbulence_w20_m_s: 0.0
+    wind_turbulence_airspeed_m_s: 5.0
+    wind_turbulence_altitude_m: 50.0
+    wind_seed: 0
+    wind_gusts: [0.0]
+    # Sensor models of odom and imu (docs/robustness.md), off: sensor_<channel>_white_*,
+    # _bias_*, _walk_*_per_sqrt_s for position, velocity, attitude, gyro, accel; the delay.
+    # With any on, odom carries the measurement and ground_truth/odom the true state.
+    sensor_delay_s: 0.0
+    sensor_seed: 0

@@ -37,9 +37,9 @@ CONDITIONS = [
     ('w20_4', 'turbulence W20 = 4 m/s', ['--w20-m-s', '4'], False),
     ('sensors_0.01', 'sensor noise, 0.01 x the nominal set', ['--sensor-noise', '0.01'], False),
     ('sensors_0.1', 'sensor noise, 0.1 x the nominal set', ['--sensor-noise', '0.1'], False),
-    ('sensors_posvel', 'sensor noise, the nominal set on position and velocity only',
+    ('sensors_posvel', 'sensor noise, nominal set, position+velocity only',
      ['--sensor-noise', '1', '--sensor-channels', 'position,velocity'], False),
-    ('sensors_attgyro_0.01', 'sensor noise, 0.01 x the nominal set on attitude and gyro only',
+    ('sensors_attgyro_0.01', 'sensor noise, 0.01 x nominal, attitude+gyro only',
      ['--sensor-noise', '0.01', '--sensor-channels', 'attitude,gyro'], False),
     ('delay_10ms', 'sensor delay 10 ms (one control period), no noise',
      ['--sensor-delay-s', '0.01'], False),
@@ -173,7 +173,7 @@ def figures(studies, fig_dir: pathlib.Path) -> None:
         ax.invert_yaxis()
         ax.set_xlabel('success fraction (Wilson 95 % interval)')
         ax.set_title(f"{studies[0][3]['scenario']}: success under disturbances")
-        fig.subplots_adjust(left=0.36, right=0.98, bottom=0.8 / fig.get_figheight(),
+        fig.subplots_adjust(left=0.40, right=0.98, bottom=0.8 / fig.get_figheight(),
                             top=1 - 0.4 / fig.get_figheight())
         fig.savefig(fig_dir / 'robustness_success.png', dpi=90)
         plt.close(fig)
@@ -191,7 +191,7 @@ def figures(studies, fig_dir: pathlib.Path) -> None:
             ax.axvline(t_ev, color='0.7', lw=0.8)
         ax.set_title('when the failed flights ended (lines: flapping 1.5 s, turn 10 s, way '
                      'back 20 s)')
-        fig.subplots_adjust(left=0.36, right=0.98, bottom=0.8 / fig.get_figheight(),
+        fig.subplots_adjust(left=0.40, right=0.98, bottom=0.8 / fig.get_figheight(),
                             top=1 - 0.4 / fig.get_figheight())
         fig.savefig(fig_dir / 'robustness_crash_times.png', dpi=90)
         plt.close(fig)
