@@ -12,7 +12,7 @@ workers need no shared disk.
 
 A worker that dies (killed, preempted, a segfault) loses no point: the scheduler runs its
 points again on the other workers. A point that keeps killing its workers (more than the
-scheduler's ``distributed.scheduler.allowed-failures``, 1 on the local cluster) gives
+scheduler's ``distributed.scheduler.allowed-failures``, 3 on the local cluster) gives
 ``{'error': 'worker process died ... (KilledWorker)'}``; the sweep goes on. A point whose
 `fn` raises or returns something that is not a JSON-serializable dict gives
 ``{'error': '<Type>: <message>', 'traceback': '...'}``. Failed points are cached too (for
@@ -45,8 +45,10 @@ from .progress import ProgressBar
 #: The environment variable naming a running scheduler (`--scheduler` of the commands).
 SCHEDULER_ENV = 'CPG_DASK_SCHEDULER'
 #: Deaths of workers running a point that it survives (rerun elsewhere); one more and it is
-#: declared their killer (KilledWorker). For clusters this process starts (LocalCluster).
-ALLOWED_FAILURES = 1
+#: declared their killer (KilledWorker). For clusters this process starts (LocalCluster):
+#: dask's default. Fewer would also fail innocent points that were queued on the same dying
+#: workers as a point that kills every worker it runs on.
+ALLOWED_FAILURES = 3
 
 
 def canonical(obj):
