@@ -574,6 +574,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument('--signal', nargs='+', default=['u', 'w', 'pitch'],
                    help='signals (u, w, pitch)')
     w.add_argument('--workers', type=int, default=2, help='worker processes (1: in-process)')
+    w.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                    help='run the sweep on this running dask scheduler (default: a local '
+                         'cluster of --workers processes; also CPG_DASK_SCHEDULER)')
     w.add_argument('--r2-min', type=float, default=0.9, help='fits below this R^2 fail')
     w.add_argument('--lateral-limit', type=float, default=5.0,
                    help='|roll| [deg] beyond which a flight is a failed point')
@@ -590,6 +593,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Entry point of the `cpg_analysis` console script."""
     args = build_parser().parse_args(argv)
+    from .sweep import use_scheduler
+    use_scheduler(getattr(args, 'scheduler', None))
     return args.func(args)
 
 

@@ -291,6 +291,13 @@ def _run_dask(fn, points, unique, todo, workers, scheduler, done, desc, bar):
             cluster.close()
 
 
+def use_scheduler(address: str | None) -> None:
+    """A command's --scheduler: every run_sweep of this process then runs on that scheduler
+    (through CPG_DASK_SCHEDULER, which the sweeps read); None changes nothing."""
+    if address:
+        os.environ[SCHEDULER_ENV] = address
+
+
 def _has_bokeh() -> bool:
     import importlib.util
     return importlib.util.find_spec('bokeh') is not None
@@ -325,4 +332,4 @@ def is_failure(result) -> bool:
 
 
 __all__ = ['run_sweep', 'point_key', 'canonical', 'load_results', 'is_failure',
-           'default_workers', 'SCHEDULER_ENV']
+           'default_workers', 'SCHEDULER_ENV', 'use_scheduler']

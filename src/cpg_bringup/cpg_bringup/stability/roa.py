@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.sweep import run_sweep
+from ..analysis.sweep import run_sweep, use_scheduler
 
 VERSION = 'roa-2'
 BODY = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
@@ -234,6 +234,9 @@ def main(argv=None):
     ap.add_argument('--n', type=int, default=200, help='number of initial conditions')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                    help='run the sweep on this running dask scheduler (default: a local '
+                         'cluster of --workers processes; also CPG_DASK_SCHEDULER)')
     ap.add_argument('--axes', nargs=2, default=['u', 'pitch'], choices=BODY,
                     help='the two perturbed body states (default u pitch)')
     ap.add_argument('--range-a', nargs=2, type=float, default=None,
@@ -243,6 +246,7 @@ def main(argv=None):
     ap.add_argument('--tol', type=float, default=0.1, help='convergence distance')
     ap.add_argument('--params-file', default=None, help='flight_controller.yaml')
     a = ap.parse_args(argv)
+    use_scheduler(a.scheduler)
     from ..command_line import default_out
     out = Path(a.out) if a.out else default_out('roa')
     out.mkdir(parents=True, exist_ok=True)

@@ -48,7 +48,7 @@ from cpg_flight_sim.params import (JOINT_NAMES_TWO_SEGMENT, default_vehicle_conf
 from cpg_network.graph import two_segment_wing
 from cpg_network.network import CpgNetwork, CpgParameters
 
-from ..analysis.sweep import run_sweep
+from ..analysis.sweep import run_sweep, use_scheduler
 from ..closed_loop import ClosedLoop, LoopOptions
 from .loop_map import LoopMap
 
@@ -284,9 +284,13 @@ def main(argv=None):
     ap.add_argument('--out', default=None,
                     help='output folder (default runs/two_segment of the workspace)')
     ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                    help='run the sweep on this running dask scheduler (default: a local '
+                         'cluster of --workers processes; also CPG_DASK_SCHEDULER)')
     ap.add_argument('--maxfev', type=int, default=40, help='lateral redesign evaluations')
     ap.add_argument('--duration', type=float, default=30.0)
     a = ap.parse_args(argv)
+    use_scheduler(a.scheduler)
     from ..command_line import default_out
     out = Path(a.out) if a.out else default_out('two_segment')
     out.mkdir(parents=True, exist_ok=True)
