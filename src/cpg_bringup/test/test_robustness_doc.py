@@ -10,11 +10,13 @@ def _study(outcomes, t_end=6.0):
     for oc, n in outcomes.items():
         for _ in range(n):
             flights.append({'outcome': oc, 't_end_s': t_end if oc == 'ground' else 30.0,
-                            'errors': {}, 'factors': {}})
+                            'errors': {}, 'factors': {},
+                            'departure_s': {'roll': 5.0 if oc == 'ground' else None}})
     n = len(flights)
     return {'scenario': 'paper_flight', 'duration_s': 30.0, 'seed': 0, 'n': n,
             'success_fraction': outcomes.get('ok', 0) / n, 'outcomes': outcomes,
-            'tracking_error': {'roll_rms_deg': {'median': 1.5}}, 'flights': flights}
+            'tracking_error': {'roll_rms_deg': {'median': 1.5}}, 'flights': flights,
+            'first_departure_of_failed': {'roll': outcomes.get('ground', 0)}}
 
 
 def test_rows_report_fractions_failures_and_crash_times():
@@ -23,7 +25,7 @@ def test_rows_report_fractions_failures_and_crash_times():
     cells = [c.strip() for c in row.strip('|').split('|')]
     assert cells[:7] == ['a condition', '`--vary 0.1`', '4', '0.75', 'ground 1', 'ground',
                          '7.2']
-    assert cells[7] == '1.50'
+    assert cells[7:10] == ['roll 1', '5.0', '1.50']
 
 
 def test_wilson_interval_brackets_the_fraction():

@@ -15,7 +15,9 @@ seeds and factors included, is its cache key in DIR/cache, and a rerun resumes).
 Each flight is compared with the undisturbed flight of the same scenario (the nominal):
 its outcome is ``ground`` (hit the ground), ``diverged`` (the simulator's speed, rate or
 NaN limits), ``lost_attitude`` (the last second's roll more than 15 deg from the
-nominal's), ``lost_altitude`` (ends more than 10 m below the nominal), else ``ok``; the
+nominal's), ``lost_altitude`` (ends more than 10 m below the nominal), else ``ok``; its
+departure times are when the roll, the pitch first differ from the nominal's by more than
+15 deg and the altitude falls 10 m below it, and ``first_departure`` the first of them; the
 tracking errors are the RMS over the flight of the roll, pitch and heading differences
 [deg] and of the altitude and airspeed differences [m, m/s], and the final distance from
 the nominal's end point [m].
@@ -133,6 +135,17 @@ def fly_point(point) -> dict:
         'airspeed_rms_m_s': float(np.sqrt(np.mean((v - v0[:n]) ** 2))),
         'final_position_m': float(np.linalg.norm(p[-1] - p0[n - 1])),
     }
+    d_pitch = e[:, 1] - e0[:n, 1]
+
+    def first(mask):
+        idx = np.flatnonzero(mask)
+        return float(t[idx[0]]) if idx.size else None
+    dep = {'roll': first(np.abs(d_roll) > SUCCESS_ROLL_DEG),
+           'pitch': first(np.abs(d_pitch) > SUCCESS_ROLL_DEG),
+           'altitude': first(alt < alt0[:n] - SUCCESS_ALTITUDE_M)}
+    out['departure_s'] = dep
+    times = {k: v for k, v in dep.items() if v is not None}
+    out['first_departure'] = min(times, key=lambda k: (times[k], k)) if times else 'none'
     last = t >= t[-1] - 1.0
     if term:
         out['outcome'] = 'ground' if 'ground' in term else 'diverged'
@@ -183,9 +196,14 @@ def summarize(flights) -> dict:
             stats[k] = {'mean': float(vals.mean()), 'median': float(np.median(vals)),
                         'p95': float(np.percentile(vals, 95)), 'max': float(vals.max())}
     ok = outcomes.get('ok', 0)
+    first = {}
+    for f in flights:
+        if f['outcome'] != 'ok':
+            first[f['first_departure']] = first.get(f['first_departure'], 0) + 1
     return {'success_fraction': ok / len(flights) if flights else math.nan,
             'outcomes': dict(sorted(outcomes.items())), 'tracking_error': stats,
-            'tracking_error_over': len(done)}
+            'tracking_error_over': len(done),
+            'first_departure_of_failed': dict(sorted(first.items()))}
 
 
 def run(args) -> dict:
@@ -210,7 +228,7 @@ def run(args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     results = run_sweep(fly_point, points, out / 'cache', workers=args.workers,
                         desc=f'montecarlo {scenario.name}', scheduler=args.scheduler,
-                        version='montecarlo-1')
+                        version='montecarlo-2')
     flights = []
     for p, r in zip(points, results):
         if 'error' in r:

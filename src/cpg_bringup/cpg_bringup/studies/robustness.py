@@ -115,15 +115,21 @@ def _row(name, what, extra, s):
 
     def stat(k):
         return f"{te[k]['median']:.2f}" if k in te else '-'
+    dep = s.get('first_departure_of_failed') or {}
+    dep_text = ', '.join(f'{k} {v}' for k, v in sorted(dep.items(), key=lambda kv: -kv[1]))
+    roll_t = [f['departure_s']['roll'] for f in s['flights']
+              if f['outcome'] != 'ok' and f.get('departure_s', {}).get('roll') is not None]
+    roll_dep = f'{np.median(roll_t):.1f}' if roll_t else '-'
     return (f"| {what} | `{' '.join(extra)}` | {s['n']} | {s['success_fraction']:.2f} | "
             f"{', '.join(f'{k} {v}' for k, v in sorted(fails.items())) or '-'} | {first} | "
-            f"{crash} | {stat('roll_rms_deg')} | {stat('altitude_rms_m')} | "
-            f"{stat('final_position_m')} |")
+            f"{crash} | {dep_text or '-'} | {roll_dep} | {stat('roll_rms_deg')} | "
+            f"{stat('altitude_rms_m')} | {stat('final_position_m')} |")
 
 
 HEADER = ('| condition | cpg_montecarlo | flights | success fraction | failures | most '
-          'frequent failure | median crash time [s] | roll RMS [deg] | altitude RMS [m] | '
-          'final position [m] |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |')
+          'frequent failure | median crash time [s] | first to depart (failed flights) | '
+          'median roll departure [s] | roll RMS [deg] | altitude RMS [m] | final position '
+          '[m] |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |')
 
 
 def _table(studies) -> list:
@@ -138,7 +144,9 @@ def results_markdown(studies, commanded, also=()) -> str:
     lines = ['Generated from the montecarlo.json files by `python -m '
              'cpg_bringup.studies.robustness doc`. Tracking errors are against the nominal '
              '(undisturbed) flight, medians over the flights that finished (not ground or '
-             'diverged); the failure columns count the outcomes defined above.', '']
+             'diverged); the failure columns count the outcomes defined above; "first to '
+             'depart" counts, over the failed flights, which of roll, pitch (15 deg from the '
+             'nominal) and altitude (10 m below it) left the nominal flight first.', '']
     lines += _table(studies)
     if commanded:
         lines += ['', 'The commanded flight (setpoint steps, OUT/commanded_flight.yaml):', '']
