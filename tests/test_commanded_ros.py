@@ -109,3 +109,4 @@ def test_a_turn_set_live_with_cpg_param_is_flown_and_ended(tmp_path):
     assert np.all(np.abs(rate_deg[turn] - 40.0) <= 8.0), rate_deg[turn]
     assert np.all(np.abs(rate_deg[ta > t_off + 3.0]) <= 8.0)
     assert np.max(np.abs(np.degrees(log.euler[:, 0]))) < 75.0
+

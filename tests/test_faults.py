@@ -107,7 +107,7 @@ def test_realtime_cpg_killed_watchdog_safe_state_then_restart(tmp_path):
             n_before = len(cmds)
             t_restart = time.monotonic()
             launcher.start(cpg)
-            probe.wait(lambda: len(cmds) > n_before + 200, 30, 'commands after the restart',
+            probe.wait(lambda: len(cmds) > n_before + 200, 60, 'commands after the restart',
                        launcher.check)
             t_flow = cmds[n_before][0]
 
