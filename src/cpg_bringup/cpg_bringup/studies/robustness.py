@@ -8,7 +8,8 @@ the page generated from the montecarlo.json files.
 `run` flies the conditions below (each a `cpg_montecarlo` run in OUT/<condition>/; a rerun
 resumes from their caches) for the main flight (config/scenarios/paper_flight.yaml); with
 --commanded also the main conditions for a commanded flight (OUT/commanded/<condition>/:
-the setpoint sequence `cpg_bringup.commanded` draws with seed 1, six steps, written to
+the setpoint sequence `cpg_bringup.commanded` draws with seed 1, six steps in the minimum
+envelope, no glide, written to
 OUT/commanded_flight.yaml; cpg_montecarlo refuses it while its undisturbed flight does not
 finish); `doc` writes docs/robustness.md's results section (between
 its markers), the README's robustness table, the figures docs/figures/robustness_*.png
@@ -59,10 +60,8 @@ def commanded_scenario(path: pathlib.Path) -> pathlib.Path:
     import numpy as np
     import yaml
 
-    from cpg_controller.envelope import load_default
-
-    from ..commanded import random_sequence, sequence_scenario
-    seq = random_sequence(np.random.default_rng(1), load_default().box(), steps=6)
+    from ..commanded import MIN_BOX, random_sequence, sequence_scenario
+    seq = random_sequence(np.random.default_rng(1), MIN_BOX, steps=6, glide=False)
     from ..analysis.sweep import canonical
     data = canonical(sequence_scenario(seq, 'commanded_flight'))
     path.parent.mkdir(parents=True, exist_ok=True)
