@@ -6,7 +6,7 @@ PY ?= python3
 VENV := .venv
 STAMP_VENV := $(VENV)/.requirements-installed
 STAMP_BUILD := install/.build-stamp
-SOURCES := $(shell find src -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' -o -name '*.txt' -o -name '*.cfg' -o -name '*.yaml' \) -not -path '*/__pycache__/*' 2>/dev/null)
+SOURCES := $(shell find src config -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' -o -name '*.txt' -o -name '*.cfg' -o -name '*.yaml' -o -name '*.npz' -o -name '*.json' -o -name '*.md' \) -not -path '*/__pycache__/*' 2>/dev/null)
 ENV := source ./env.sh >/dev/null &&
 # src/tf2_msgs stands in for the tf2_msgs package the PyPI wheels lack; a ROS prefix that
 # has its own is used instead.

@@ -12,7 +12,13 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        # The workspace's config/ (parameter files, scenarios, the envelope table): the
+        # installed share is where `loop_config.config_root` looks first.
+        ('share/' + package_name + '/config',
+         sorted(glob('../../config/*.yaml') + glob('../../config/*.npz')
+                + glob('../../config/*.json') + glob('../../config/*.xml')
+                + glob('../../config/*.md'))),
+        ('share/' + package_name + '/config/scenarios', sorted(glob('../../config/scenarios/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -25,7 +31,7 @@ setup(
             'recorder_node = cpg_bringup.recorder_node:main',
             'read_recording = cpg_bringup.recording.reader:main',
             'rclpy_pingpong = cpg_bringup.pingpong:main',
-            'cpg_trim = cpg_bringup.trim:main',
+            'cpg_trim = cpg_bringup.orbits.trim:main',
             'cpg_param = cpg_bringup.param_cli:main',
             'live_view = cpg_bringup.live_view:main',
             'cpg_montecarlo = cpg_bringup.studies.montecarlo:main',

@@ -26,27 +26,30 @@ import tempfile
 def main(argv=None) -> int:
     from cpg_controller.scenario import load_scenario
 
-    from . import command_line, main_job
+    from . import command_line, ros_flight
+    from .command_line import JobError
+    from .loop_config import config_root, fly_in_process, scenario_path
     from .flightlog import from_recording
     from .pingpong import measure_roundtrip
     ap = argparse.ArgumentParser(prog='make bench', description=__doc__.split('\n')[0])
     ap.add_argument('--scenario', default='paper_flight',
                     help='a name in config/scenarios/ or a YAML path (default paper_flight)')
-    ap.add_argument('--config-dir', type=pathlib.Path, default=main_job.ROOT / 'config')
+    ap.add_argument('--config-dir', type=pathlib.Path, default=None)
     ap.add_argument('--roundtrips', type=int, default=2000, help='ping-pongs to time')
     ap.add_argument('--domain-id', type=int, default=None,
                     help='ROS_DOMAIN_ID (default: the exported one, else 100 + pid mod 40)')
     a = ap.parse_args(argv)
     try:
-        scenario_file = main_job.scenario_path(a.scenario, a.config_dir)
+        a.config_dir = config_root(a.config_dir)
+        scenario_file = scenario_path(a.scenario, a.config_dir)
         domain = command_line.ros_domain_id(a.domain_id, fallback=100 + os.getpid() % 40)
-    except (main_job.JobError, ValueError) as error:
+    except (JobError, ValueError) as error:
         print(f'make bench: {error}', file=sys.stderr)
         return 2
     scenario = load_scenario(scenario_file)
 
     print(f'1/3 {scenario.name} ({scenario.duration_s:g} s) in one process', flush=True)
-    proc_log, proc_wall = main_job.fly_in_process(scenario, a.config_dir)
+    proc_log, proc_wall = fly_in_process(scenario, a.config_dir)
     in_rtf = proc_log.t[-1] / proc_wall
     print(f'    {proc_log.t[-1]:.2f} s simulated in {proc_wall:.2f} s wall: '
           f'real-time factor {in_rtf:.2f}', flush=True)
@@ -60,11 +63,11 @@ def main(argv=None) -> int:
     print(f'2/3 {scenario.name} over ROS (4 processes, lockstep, recorded)', flush=True)
     with tempfile.TemporaryDirectory(prefix='cpg_bench_') as tmp:
         run_dir = pathlib.Path(tmp)
-        wall, reached, _ = main_job.fly_over_ros(scenario, scenario_file, a.config_dir, run_dir,
+        wall, reached, _ = ros_flight.fly_over_ros(scenario, scenario_file, a.config_dir, run_dir,
                                               domain, timeout_s=30.0)
         ros_log = from_recording(run_dir / 'recording', t_end=scenario.duration_s)
     ros_rtf = reached / wall
-    deviation = main_job.compare(ros_log, proc_log)
+    deviation = ros_flight.compare(ros_log, proc_log)
     print(f'    {reached:.2f} s simulated in {wall:.2f} s wall: real-time factor '
           f'{ros_rtf:.2f}; largest state deviation from the in-process flight '
           f'{deviation.get("max_abs_state_deviation", float("nan")):.3g}', flush=True)

@@ -15,6 +15,10 @@ import os
 import pathlib
 
 
+class JobError(RuntimeError):
+    """A misconfiguration or a failed run: one line for a person, saying what to do."""
+
+
 class UnknownScenario(ValueError):
     """Neither a file nor a scenario name; the message lists the names there are."""
 

@@ -53,6 +53,7 @@ import time
 import numpy as np
 
 from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executable
+from .loop_config import config_root
 from .private_node import PrivateNode
 
 
@@ -301,8 +302,7 @@ def main(argv=None) -> int:
 
 def run(a, decimation: int, out: pathlib.Path) -> dict:
     env = {'ROS_DOMAIN_ID': str(a.domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    root = pathlib.Path(os.environ.get('CPG_FLIGHT_ROOT', pathlib.Path.cwd()))
-    cfg = root / 'config'
+    cfg = config_root()
     sim = NodeSpec('cpg_flight_sim', 'flight_sim_node', name='flight_sim',
                    params_files=[str(cfg / 'flight_sim.yaml')],
                    parameters={'pacing': 'realtime', 'step_s': 0.001, 'wingtips_rate_hz': 1000.0,

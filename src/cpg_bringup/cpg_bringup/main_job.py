@@ -23,395 +23,16 @@ import pathlib
 import sys
 import time
 
-import numpy as np
 import yaml
 
 from . import command_line
-from .launcher import LaunchError, Launcher, NodeDied, NodeSpec, resolve_executable
-
-ROOT = pathlib.Path(os.environ.get('CPG_FLIGHT_ROOT', pathlib.Path.cwd()))
-NODES = (('cpg_flight_sim', 'flight_sim_node'), ('cpg_network', 'cpg_network_node'),
-         ('cpg_controller', 'flight_controller_node'), ('cpg_bringup', 'recorder_node'))
-RECORDED = ('/joint_commands', '/joint_trajectory', '/cpg_parameters', '/cpg_state', '/odom', '/imu',
-            '/aero_wrench', '/clock', '/wingtips', '/wingtips_world', '/flight_mode',
-            '/diagnostics', '/tf', '/robot_description', '/joint_states',
-            '/aero_wrench_right', '/aero_wrench_left')
-
-
-class JobError(RuntimeError):
-    """A misconfiguration or failed run: one line for a person."""
-
-
-def scenario_path(name_or_path: str, config_dir: pathlib.Path) -> pathlib.Path:
-    """A scenario's YAML file from its name or path (`command_line.scenario_path`)."""
-    try:
-        return command_line.scenario_path(name_or_path, config_dir)
-    except command_line.UnknownScenario as error:
-        raise JobError(str(error)) from None
-
-
-def _config_file(config_dir: pathlib.Path, name: str) -> str:
-    path = config_dir / name
-    if not path.is_file():
-        raise JobError(f'config file {path} is missing; restore it from git or pass '
-                       f'--config-dir with a folder that has {name}')
-    return str(path)
-
-
-def _initial_state_parameters(scenario) -> dict:
-    init = scenario.initial_state or {}
-    out = {}
-    for key in ('position_ned_m', 'velocity_body_m_s', 'euler_deg', 'omega_body_rad_s'):
-        if key in init:
-            out[f'initial_{key}'] = [float(v) for v in init[key]]
-    return out
-
-
-def command_path_of(scenario) -> str:
-    """The command path a scenario is flown on: its own, else the loops' default."""
-    from .closed_loop import default_command_path
-    return scenario.command_path or default_command_path()
-
-
-def node_specs(scenario, scenario_file, config_dir, run_dir, live=None,
-               real_time_factor=None) -> list:
-    """The four processes of the run, in start order, and the live view (or None).
-
-    live: None, or {'port': N, 'slow_motion': r or None}: with slow_motion, the lockstep
-    simulator runs at most r simulated seconds per wall second (the same flight);
-    real_time_factor does the same without the live view (a flight to tune by hand)."""
-    cfg = config_dir
-    live = live or {}
-    slow = live.get('slow_motion') or real_time_factor
-    sim_pacing = {'pacing': 'lockstep'}
-    if slow:
-        sim_pacing['lockstep_real_time_factor'] = float(slow)
-    cpg_pacing = {'pacing': 'lockstep', 'wait_for_parameters': True,
-                  'input_timeout_s': LOCKSTEP_INPUT_TIMEOUT_S,
-                  'lockstep_trajectory': command_path_of(scenario) == 'trajectory'}
-    presets, required = PRESET_TOPICS, SIM_SUBSCRIBERS
-    dist = disturbances_from_params_file(_config_file(cfg, 'flight_sim.yaml'))
-    if dist.wind.enabled:
-        # The wind topic, recorded from t = 0 (it exists only while the wind is on).
-        presets = presets + ['/wind=geometry_msgs/msg/Vector3Stamped']
-        required = required + ['wind=1']
-    if dist.sensors.enabled:
-        # odom is then the measurement; the flight is analysed on the true state.
-        presets = presets + ['/ground_truth/odom=nav_msgs/msg/Odometry']
-        required = required + ['ground_truth/odom=1']
-    specs = [
-        NodeSpec('cpg_bringup', 'recorder_node', name='recorder',
-                 params_files=[_config_file(cfg, 'recorder.yaml')],
-                 parameters={'output': str(run_dir / 'recording'),
-                             'preset_topics': presets},
-                 stop_order=100),
-        NodeSpec('cpg_flight_sim', 'flight_sim_node', name='flight_sim',
-                 params_files=[_config_file(cfg, 'flight_sim.yaml')],
-                 parameters=dict({'vehicle_config': _config_file(cfg, 'vehicle.yaml'),
-                                  'required_subscribers': required},
-                                 **sim_pacing, **_initial_state_parameters(scenario)),
-                 stop_order=2),
-        NodeSpec('cpg_network', 'cpg_network_node', name='cpg_network',
-                 params_files=[_config_file(cfg, 'cpg_network.yaml')],
-                 # A long input timeout: on a loaded machine a wait for the controller
-                 # can pass 1 s, and the CPG would then run on by the wall clock and the
-                 # flight would stop being deterministic; the main job's stall timeout
-                 # reports a dead loop instead.
-                 parameters=cpg_pacing,
-                 stop_order=1),
-        NodeSpec('cpg_controller', 'flight_controller_node', name='flight_controller',
-                 params_files=[_config_file(cfg, 'flight_controller.yaml')],
-                 parameters={'scenario_file': str(scenario_file), 'use_sim_time': True},
-                 stop_order=0),
-    ]
-    view = None
-    if live:
-        view = NodeSpec('cpg_bringup', 'live_view', name='live_view',
-                        parameters={'port': int(live.get('port', LIVE_PORT)),
-                                    'host': live.get('host', '127.0.0.1')},
-                        stop_order=50)
-    return specs, view
-
-
-# The simulator starts the flight only once these readers have matched (the controller
-# and the recorder on odom, the recorder on the rest) and its command input has matched
-# the CPG, so the recording holds t = 0 and the CPG's first commands are not lost.
-SIM_SUBSCRIBERS = ['odom=2', 'imu=1', 'aero_wrench=1', 'wingtips=1', 'wingtips_world=1',
-                   '/clock=1', 'joint_commands=1', '/tf=1', 'joint_states=1',
-                   'aero_wrench_right=1', 'aero_wrench_left=1']
-LIVE_PORT = 8765
-LOCKSTEP_INPUT_TIMEOUT_S = 20.0
-INTERRUPTED = 'interrupted (Ctrl-C)'
-# Topics of the CPG and the controller the graph must show before the simulator starts.
-STACK_TOPICS = ('/joint_commands', '/cpg_state', '/cpg_parameters', '/flight_mode')
-
-# Subscribed by the recorder before any publisher exists, so the first messages
-# (the controller's first parameters, the first odometry) are not missed.
-PRESET_TOPICS = [
-    '/joint_commands=sensor_msgs/msg/JointState',
-    '/joint_trajectory=trajectory_msgs/msg/JointTrajectory',
-    '/cpg_parameters=cpg_interfaces/msg/CpgParameters',
-    '/cpg_state=cpg_interfaces/msg/CpgState',
-    '/odom=nav_msgs/msg/Odometry',
-    '/imu=sensor_msgs/msg/Imu',
-    '/aero_wrench=geometry_msgs/msg/WrenchStamped',
-    '/wingtips=geometry_msgs/msg/PoseArray',
-    '/wingtips_world=geometry_msgs/msg/PoseArray',
-    '/clock=rosgraph_msgs/msg/Clock@best_effort',
-    '/flight_mode=std_msgs/msg/String@transient_local',
-    '/tf=tf2_msgs/msg/TFMessage',
-    '/robot_description=std_msgs/msg/String@transient_local',
-    '/joint_states=sensor_msgs/msg/JointState',
-    '/aero_wrench_right=geometry_msgs/msg/WrenchStamped',
-    '/aero_wrench_left=geometry_msgs/msg/WrenchStamped',
-]
-
-
-class ClockWatch:
-    """Follows /clock (and the simulator's terminal event) from this process."""
-
-    def __init__(self, env):
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        from .private_node import PrivateNode
-        self.terminal_event = ''
-        self.t = 0.0
-        self._private = PrivateNode('main_job_clock_watch', int(env['ROS_DOMAIN_ID']))
-        self.node, self.executor = self._private.node, self._private.executor
-        self.node.create_subscription(
-            Clock, '/clock', self._on_clock,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
-                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-
-    def _on_clock(self, msg):
-        self.t = msg.clock.sec + 1e-9 * msg.clock.nanosec
-
-    def _on_diagnostics(self, msg):
-        # The simulator reports a terminal event (ground, divergence) here, then stops.
-        for status in msg.status:
-            for kv in status.values:
-                if kv.key == 'terminal_event' and kv.value:
-                    self.terminal_event = kv.value
-
-    def unknown_parameters(self, spec, timeout_s: float = 30.0, check=None):
-        """Names in `spec`'s parameter files that the running node did not declare
-        (rclpy drops those silently: a typo would fly the default); None when the node did
-        not answer within timeout_s (a loaded machine), so the caller can say so.
-        check: called every 0.5 s while waiting (the launcher's check: a node that died
-        is reported as such, not as a silent one)."""
-        from rclpy.parameter_client import AsyncParameterClient
-        wanted = set()
-        for path in spec.params_files:
-            data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
-            for key in (spec.name, '/' + spec.name, '/**'):
-                params = (data.get(key) or {}).get('ros__parameters') or {}
-                wanted |= set(_flatten_keys(params))
-        if not wanted:
-            return []
-        client = AsyncParameterClient(self.node, '/' + spec.label)
-        end = time.monotonic() + timeout_s
-
-        def until(step) -> bool:
-            """step() (0.5 s at most) until it is True; False past the deadline."""
-            while not step():
-                if check is not None:
-                    check()
-                if time.monotonic() > end:
-                    return False
-            return True
-        if not until(lambda: client.wait_for_services(timeout_sec=0.5)):
-            return None
-        future = client.list_parameters()
-        if not until(lambda: self._private.spin_until(future, 0.5)):
-            return None
-        declared = set(future.result().result.names)
-        return sorted(wanted - declared)
-
-    def spin(self, timeout_s: float = 0.05):
-        self._private.spin_once(timeout_s)
-
-    def close(self):
-        self._private.close()
-
-
-def _flatten_keys(params: dict, prefix: str = ''):
-    for key, value in params.items():
-        if isinstance(value, dict):
-            yield from _flatten_keys(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}'
-
-
-def fly_over_ros(scenario, scenario_file, config_dir, run_dir, domain_id, timeout_s,
-                 live=None, real_time_factor=None):
-    """Run the four nodes (and the live view, see node_specs) until /clock passes the
-    scenario's duration (or the simulator reports a terminal event). Returns (wall seconds,
-    simulated seconds reached, the simulator's terminal event or '')."""
-    from .analysis.progress import ProgressBar
-    env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    (recorder, sim, cpg, controller), view = node_specs(scenario, scenario_file, config_dir,
-                                                       run_dir, live, real_time_factor)
-    with Launcher(run_dir, env=env) as launcher:
-        launcher.start(recorder)
-        if view is not None:
-            launcher.start(view)
-        with launcher.graph() as g:
-            launcher.wait_until(lambda: g.has_node('/recorder'), 20.0, 'the recorder to start')
-            if view is not None:
-                launcher.wait_until(lambda: g.has_node('/live_view'), 20.0,
-                                    'the live view to start')
-                print(f'live view: ws://{view.parameters["host"]}:{view.parameters["port"]}'
-                      '  (Foxglove: Open connection -> Foxglove WebSocket; layout '
-                      'config/foxglove_layout.json)', flush=True)
-            # The CPG and the controller first, the simulator (which starts the flight,
-            # once its readers have matched) last: the recording holds every message.
-            launcher.start(cpg)
-            launcher.start(controller)
-            launcher.wait_until(lambda: all(g.publishers(t) for t in STACK_TOPICS), 30.0,
-                                'the CPG and controller publishers to appear')
-        launcher.start(sim)
-        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
-        watch = ClockWatch(dict(os.environ, **env))
-        bar = ProgressBar(total=scenario.duration_s, desc=f'{scenario.name} over ROS',
-                          unit='s sim')
-        t_wall = time.monotonic()
-        last_progress, last_t = t_wall, -1.0
-        try:
-            for spec in (recorder, sim, cpg, controller) + ((view,) if view else ()):
-                unknown = watch.unknown_parameters(spec, check=launcher.check)
-                if unknown is None:
-                    print(f'warning: {spec.name} did not list its parameters within 30 s; '
-                          f'{", ".join(spec.params_files)} not checked for unknown names',
-                          flush=True)
-                elif unknown:
-                    raise JobError(
-                        f'{", ".join(spec.params_files)}: {", ".join(unknown)} is not a '
-                        f'parameter of {spec.executable} (a typo?); `cpg_param list '
-                        f'{spec.name}` on a running node lists them')
-            try:
-                while watch.t < scenario.duration_s and not watch.terminal_event:
-                    launcher.check()
-                    watch.spin(0.05)
-                    bar.set(min(watch.t, scenario.duration_s))
-                    now = time.monotonic()
-                    if watch.t > last_t:
-                        last_t, last_progress = watch.t, now
-                    elif now - last_progress > timeout_s:
-                        raise JobError(
-                            f'simulated time stuck at t = {watch.t:.3f} s for '
-                            f'{timeout_s:.0f} s; see the node logs in {run_dir / "logs"}')
-            except KeyboardInterrupt:
-                # Ctrl-C (or SIGTERM): stop the nodes, the recorder last, and keep what
-                # was flown: the run folder stays valid.
-                watch.terminal_event = f'{INTERRUPTED} at t = {watch.t:.2f} s'
-        finally:
-            bar.close()
-            watch.close()
-        wall = time.monotonic() - t_wall
-        if watch.terminal_event:
-            print(f'the flight ended early: {watch.terminal_event}', flush=True)
-        # Let the last messages reach the recorder before stopping.
-        time.sleep(0.5)
-        launcher.stop_all()
-    return wall, min(watch.t, scenario.duration_s), watch.terminal_event
-
-
-def _common_stamps(t_a, t_b):
-    """(common times, indices into a, indices into b), times matched to the microsecond."""
-    return np.intersect1d(np.round(t_a, 6), np.round(t_b, 6), return_indices=True)
-
-
-def compare(ros_log, proc_log) -> dict:
-    """Largest deviation between the ROS flight and the in-process flight, at common stamps."""
-    common, i_ros, i_proc = _common_stamps(ros_log.t, proc_log.t)
-    if len(common) == 0:
-        return {'samples': 0}
-    out = {'samples': int(len(common)), 't_span_s': [float(common[0]), float(common[-1])]}
-    for name in ('position_ned', 'velocity_body', 'euler', 'rates_body'):
-        a = getattr(ros_log, name)[i_ros]
-        b = getattr(proc_log, name)[i_proc]
-        d = a - b
-        if name == 'euler':
-            d = (d + np.pi) % (2 * np.pi) - np.pi
-        out[f'max_abs_{name}'] = float(np.max(np.abs(d)))
-    out['max_abs_state_deviation'] = max(v for k, v in out.items() if k.startswith('max_abs'))
-    # The CPG's synchronization errors (cpg_state) at common stamps, a second output of
-    # the same loop [rad].
-    cs, j_ros, j_proc = _common_stamps(ros_log.cpg_t, proc_log.cpg_t)
-    if len(cs) and ros_log.sync_errors.size and proc_log.sync_errors.size \
-            and tuple(ros_log.sync_edges) == tuple(proc_log.sync_edges):
-        out['sync_samples'] = int(len(cs))
-        out['max_abs_sync_errors'] = float(np.max(np.abs(
-            ros_log.sync_errors[j_ros] - proc_log.sync_errors[j_proc])))
-    return out
-
-
-def published_counts(log_dir: pathlib.Path) -> dict:
-    """Messages each node says it published (its `published_counts {...}` exit line), summed
-    per topic over the nodes."""
-    sent = {}
-    for log in sorted(log_dir.glob('*.log')):
-        for line in log.read_text(errors='replace').splitlines():
-            if line.startswith('published_counts '):
-                for topic, n in json.loads(line[len('published_counts '):]).items():
-                    sent[topic] = sent.get(topic, 0) + int(n)
-    return sent
-
-
-def topic_counts(run_dir: pathlib.Path, recorded: dict) -> dict:
-    """Per topic: sent by the nodes, held by the recording, and the difference."""
-    sent = published_counts(run_dir / 'logs')
-    rec = {t: v['count'] for t, v in recorded.get('topics', {}).items()}
-    out = {}
-    # /rosout and /parameter_events are written by rcl itself (and by the recorder).
-    for topic in sorted((set(sent) & set(rec)) - {'/rosout', '/parameter_events'}):
-        out[topic] = {'sent': sent[topic], 'recorded': rec[topic],
-                      'lost': sent[topic] - rec[topic]}
-    return out
-
-
-def scenario_windows(scenario, config_dir: pathlib.Path | None = None) -> dict:
-    """The summary's windows of a scenario, {name: (t0, t1)} [s].
-
-    Those listed for the scenario's name in `<config_dir>/summary_windows.yaml`, else one
-    per phase of its timeline: from each labelled event to the next labelled one (the
-    first phase, from 0 s, is named 'start'; events at one time are one phase, named by
-    the first label). Always 'final_2s', the last 2 s.
-    """
-    duration = float(scenario.duration_s)
-    windows = {}
-    listed = {}
-    path = pathlib.Path(config_dir or ROOT / 'config') / 'summary_windows.yaml'
-    if path.is_file():
-        try:
-            listed = (yaml.safe_load(path.read_text()) or {}).get(scenario.name) or {}
-            windows = {str(k): (float(v[0]), float(v[1])) for k, v in listed.items()}
-        except (yaml.YAMLError, AttributeError, TypeError, ValueError, IndexError) as error:
-            raise JobError(f'{path}: {" ".join(str(error).split())}; each entry is '
-                           'NAME: [t0_s, t1_s] under a scenario name') from None
-    if not listed:
-        starts = [(0.0, 'start')]
-        for event in scenario.events:
-            if event.label and event.t > starts[-1][0]:
-                starts.append((float(event.t), event.label))
-        ends = [t for t, _ in starts[1:]] + [duration]
-        windows = {label: (t0, t1) for (t0, label), t1 in zip(starts, ends) if t1 > t0}
-    for name, (t0, t1) in windows.items():
-        if not 0.0 <= t0 < t1:
-            raise JobError(f'{path}: {scenario.name}.{name} = [{t0:g}, {t1:g}]: a window '
-                           'needs 0 <= t0 < t1')
-    windows['final_2s'] = (max(0.0, duration - 2.0), duration)
-    return windows
-
-
-def reached_windows(windows: dict, t_end: float):
-    """(windows cut at t_end, names of those not reached): a flight stopped early keeps
-    the part of each window it flew."""
-    kept = {k: (a, min(b, t_end)) for k, (a, b) in windows.items() if a < t_end}
-    return kept, [k for k in windows if k not in kept]
+from .command_line import JobError
+from .launcher import LaunchError, NodeDied, resolve_executable
+from .loop_config import (config_file, config_root, controller_settings_from_params_file,
+                          fly_in_process, scenario_path)
+from .ros_flight import (INTERRUPTED, LIVE_PORT, NODES, compare, fly_over_ros,
+                         topic_counts)
+from .run_summary import reached_windows, scenario_windows
 
 
 def analyse(log, scenario, run_dir: pathlib.Path, label: str, config_dir=None) -> dict:
@@ -440,8 +61,11 @@ def main(argv=None) -> int:
         'with a summary and figures; then compare with the in-process loop.')
     parser.add_argument('--scenario', default='paper_flight',
                         help='a name in config/scenarios/ or a YAML path (default paper_flight)')
-    parser.add_argument('--config-dir', type=pathlib.Path, default=ROOT / 'config')
-    parser.add_argument('--out', type=pathlib.Path, default=ROOT / 'runs')
+    parser.add_argument('--config-dir', type=pathlib.Path, default=None,
+                        help='the config folder (default: the installed share of cpg_bringup, '
+                        'else the workspace config/)')
+    parser.add_argument('--out', type=pathlib.Path, default=None,
+                        help='where the run folder goes (default: runs/ of the workspace)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID of the run (default: the exported ROS_DOMAIN_ID, '
                         'which env.sh sets to 42 unless exported; without one, 60 + pid mod 40)')
@@ -474,7 +98,8 @@ def _main(args) -> int:
     from cpg_controller.scenario import load_scenario
 
     from .flightlog import from_recording
-    config_dir = args.config_dir
+    config_dir = config_root(args.config_dir)
+    out = args.out if args.out is not None else command_line.default_out()
     if not config_dir.is_dir():
         raise JobError(f'config folder {config_dir} does not exist')
     domain = command_line.ros_domain_id(args.domain_id, fallback=60 + os.getpid() % 40)
@@ -498,11 +123,11 @@ def _main(args) -> int:
                        f'({getattr(error, "problem", None) or error})') from None
     # The controller's file is checked before anything starts (a node would silently
     # ignore an unknown name and fly its default).
-    controller_settings_from_params_file(_config_file(config_dir, 'flight_controller.yaml'))
+    controller_settings_from_params_file(config_file(config_dir, 'flight_controller.yaml'))
     for package, exe in NODES + ((('cpg_bringup', 'live_view'),) if args.live else ()):
         resolve_executable(package, exe)
     stamp = time.strftime('%Y%m%d-%H%M%S')
-    run_dir = args.out / f'{stamp}-{scenario.name}'
+    run_dir = out / f'{stamp}-{scenario.name}'
     try:
         run_dir.mkdir(parents=True, exist_ok=False)
     except OSError as error:
@@ -539,63 +164,6 @@ def _main(args) -> int:
               'flight so far', file=sys.stderr)
         return 130
     return 0
-
-
-def fly_in_process(scenario, config_dir):
-    """The same scenario with the cores in one process, built from the same config files."""
-    from cpg_controller.controller import ControllerSettings
-    from cpg_flight_sim.params import load_vehicle_config
-    from cpg_network.network import default_network
-
-    from .analysis.progress import ProgressBar
-    from .closed_loop import ClosedLoop
-    settings = controller_settings_from_params_file(config_dir / 'flight_controller.yaml')
-    cpg_params = config_dir / 'cpg_network.yaml'
-    seed = _ros_param(cpg_params, 'cpg_network', 'seed', 0)
-    network = default_network(params_file=cpg_params,
-                              rng=np.random.default_rng(seed) if seed >= 0 else None)
-    loop = ClosedLoop(scenario=scenario, settings=settings or ControllerSettings(),
-                      vehicle=load_vehicle_config(str(config_dir / 'vehicle.yaml')),
-                      network=network, disturbances=disturbances_from_params_file(
-                          config_dir / 'flight_sim.yaml'))
-    bar = ProgressBar(total=scenario.duration_s, desc=f'{scenario.name} in one process',
-                      unit='s sim')
-    t0 = time.monotonic()
-    try:
-        log = loop.run(scenario.duration_s, progress=lambda t, T: bar.set(t))
-    finally:
-        bar.close()
-    return log, time.monotonic() - t0
-
-
-def disturbances_from_params_file(path):
-    """The wind and sensor models flight_sim.yaml gives the simulator node (its wind_* and
-    sensor_* parameters), for the loop in one process to fly the same."""
-    from cpg_flight_sim.disturbances import Disturbances
-    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
-    params = (data.get('flight_sim') or {}).get('ros__parameters') or {}
-    try:
-        return Disturbances.from_parameters(params)
-    except ValueError as error:
-        raise JobError(f'{path}: {error}') from None
-
-
-def _ros_param(path, node, name, default):
-    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
-    return (data.get(node) or {}).get('ros__parameters', {}).get(name, default)
-
-
-def controller_settings_from_params_file(path):
-    """ControllerSettings from flight_controller.yaml (what the node starts with)."""
-    from cpg_controller.controller import ControllerSettings
-    try:
-        data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
-        params = dict((data.get('flight_controller') or {}).get('ros__parameters') or {})
-        for key in ('period_s', 'scenario_file', 'use_sim_time'):
-            params.pop(key, None)
-        return ControllerSettings.from_mapping(params)
-    except (yaml.YAMLError, ValueError, TypeError, AttributeError) as error:
-        raise JobError(f'{path}: {" ".join(str(error).split())}') from None
 
 
 def print_summary(summary: dict, run_dir: pathlib.Path) -> None:

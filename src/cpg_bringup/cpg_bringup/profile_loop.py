@@ -29,20 +29,17 @@ PIECES = (
 
 
 def main(argv=None) -> int:
-    from cpg_controller.scenario import load_scenario
-
-    from . import main_job
+    from .loop_config import fly_in_process, load_scenario
     ap = argparse.ArgumentParser(prog='python -m cpg_bringup.profile_loop',
                                  description=__doc__.split('\n')[0])
     ap.add_argument('--scenario', default='paper_flight')
     a = ap.parse_args(argv)
-    config = main_job.ROOT / 'config'
-    scenario = load_scenario(main_job.scenario_path(a.scenario, config))
-    log, wall = main_job.fly_in_process(scenario, config)      # kernels loaded, warm
+    scenario = load_scenario(a.scenario)
+    log, wall = fly_in_process(scenario)      # kernels loaded, warm
     prof = cProfile.Profile()
     prof.enable()
     t0 = time.perf_counter()
-    main_job.fly_in_process(scenario, config)
+    fly_in_process(scenario)
     profiled = time.perf_counter() - t0
     prof.disable()
     cum = {}

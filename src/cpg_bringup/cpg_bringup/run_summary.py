@@ -1,4 +1,5 @@
-"""The text of a run's summary: what `make run` prints from its summary.json.
+"""The text of a run's summary: what `make run` prints from its summary.json, and the
+windows it is measured over (`scenario_windows`).
 
 Used by the main job after a flight and by `cpg_bringup.docs_tables`, which renders the
 same lines from a committed summary into the README.
@@ -69,3 +70,48 @@ def summary_lines(summary: dict, brief_counts: bool = False) -> list:
         lines += [f'{t:<18} {c["sent"]:>7} {c["recorded"]:>9} {c["lost"]:>5}'
                   for t, c in counts.items()]
     return lines
+
+
+def scenario_windows(scenario, config_dir=None) -> dict:
+    """The summary's windows of a scenario, {name: (t0, t1)} [s].
+
+    Those listed for the scenario's name in `<config_dir>/summary_windows.yaml`, else one
+    per phase of its timeline: from each labelled event to the next labelled one (the
+    first phase, from 0 s, is named 'start'; events at one time are one phase, named by
+    the first label). Always 'final_2s', the last 2 s.
+    """
+    import yaml
+
+    from .command_line import JobError
+    from .loop_config import config_root
+    duration = float(scenario.duration_s)
+    windows = {}
+    listed = {}
+    path = config_root(config_dir) / 'summary_windows.yaml'
+    if path.is_file():
+        try:
+            listed = (yaml.safe_load(path.read_text()) or {}).get(scenario.name) or {}
+            windows = {str(k): (float(v[0]), float(v[1])) for k, v in listed.items()}
+        except (yaml.YAMLError, AttributeError, TypeError, ValueError, IndexError) as error:
+            raise JobError(f'{path}: {" ".join(str(error).split())}; each entry is '
+                           'NAME: [t0_s, t1_s] under a scenario name') from None
+    if not listed:
+        starts = [(0.0, 'start')]
+        for event in scenario.events:
+            if event.label and event.t > starts[-1][0]:
+                starts.append((float(event.t), event.label))
+        ends = [t for t, _ in starts[1:]] + [duration]
+        windows = {label: (t0, t1) for (t0, label), t1 in zip(starts, ends) if t1 > t0}
+    for name, (t0, t1) in windows.items():
+        if not 0.0 <= t0 < t1:
+            raise JobError(f'{path}: {scenario.name}.{name} = [{t0:g}, {t1:g}]: a window '
+                           'needs 0 <= t0 < t1')
+    windows['final_2s'] = (max(0.0, duration - 2.0), duration)
+    return windows
+
+
+def reached_windows(windows: dict, t_end: float):
+    """(windows cut at t_end, names of those not reached): a flight stopped early keeps
+    the part of each window it flew."""
+    kept = {k: (a, min(b, t_end)) for k, (a, b) in windows.items() if a < t_end}
+    return kept, [k for k in windows if k not in kept]

@@ -110,7 +110,7 @@ def bias_point(point):
 
 
 def test_fig9_sweep_end_to_end(tmp_path):
-    from cpg_bringup.analysis.sweep import run_sweep
+    from cpg_bringup.sweep import run_sweep
     bias = [0.0, 0.1, 0.2, 0.3]
     res = run_sweep(bias_point, [{'bias': b} for b in bias], tmp_path / 'cache', workers=2,
                     progress=False)

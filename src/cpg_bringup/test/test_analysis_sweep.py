@@ -8,7 +8,8 @@ import tempfile
 
 import pytest
 
-from cpg_bringup.analysis import progress, sweep
+from cpg_bringup import progress
+from cpg_bringup import sweep
 
 
 # Module-level; the workers get them by value (cloudpickle: this module is not installed).
@@ -115,8 +116,9 @@ def test_analysis_modules_import_no_rclpy_and_no_pyplot():
     import subprocess
     import sys
     code = ('import sys\n'
-            'from cpg_bringup.analysis import cli, figures, metrics, progress, '
-            'slow_dynamics, sweep, synthetic\n'
+            'from cpg_bringup import progress\n'
+            'from cpg_bringup.analysis import cli, figures, metrics, slow_dynamics, synthetic\n'
+            'from cpg_bringup import sweep\n'
             'bad = [m for m in ("rclpy", "matplotlib.pyplot") if m in sys.modules]\n'
             'print(",".join(bad))\n')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

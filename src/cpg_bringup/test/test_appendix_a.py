@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from cpg_bringup.stability import appendix_a as A
-from cpg_bringup.stability.appendix_a import AppendixAParams, period_map, rhs, simulate
+from cpg_bringup.orbits import appendix_a as A
+from cpg_bringup.orbits.appendix_a import AppendixAParams, period_map, rhs, simulate
 from cpg_flight_sim.aero import aero_wrench_numpy, ModelData
 from cpg_flight_sim.params import VehicleParams, WingParams
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cpg_bringup.gains import beat_lqr
-from cpg_bringup.main_job import fly_in_process
+from cpg_bringup.loop_config import fly_in_process
 from cpg_controller.scenario import load_scenario
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]

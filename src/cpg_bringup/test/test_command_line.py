@@ -7,7 +7,7 @@ import pytest
 
 from cpg_bringup import command_line
 from cpg_bringup.analysis import cli
-from cpg_bringup.main_job import reached_windows, scenario_windows
+from cpg_bringup.run_summary import reached_windows, scenario_windows
 from cpg_bringup.run_summary import window_table
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'

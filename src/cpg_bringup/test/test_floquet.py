@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cpg_bringup.stability.floquet import find_periodic_orbit, floquet, perturbation_decay
+from cpg_bringup.orbits.floquet import find_periodic_orbit, floquet, perturbation_decay
 
 T = 2.0 * math.pi
 

@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from cpg_bringup.stability.floquet_cli import TOLERANCE, analyse_orbit, orbit_for
-from cpg_bringup.trim import default_settings, trim_settings
+from cpg_bringup.studies.floquet_cli import TOLERANCE, analyse_orbit, orbit_for
+from cpg_bringup.orbits.trim import default_settings, trim_settings
 
 
 @pytest.fixture(scope='module')

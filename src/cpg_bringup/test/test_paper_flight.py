@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from cpg_bringup.analysis.metrics import mean_yaw_rate
-from cpg_bringup.main_job import fly_in_process
+from cpg_bringup.loop_config import fly_in_process
 from cpg_controller.scenario import load_scenario, scenario_from_mapping
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'

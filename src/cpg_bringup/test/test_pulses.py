@@ -1,13 +1,14 @@
-"""Torque pulses on the main flight (cpg_bringup.stability.pulses)."""
+"""Torque pulses on the main flight (cpg_bringup.studies.pulses)."""
 import math
 
 import numpy as np
 import pytest
 
-from cpg_bringup.gains.flight_metrics import config_dir, load_scenario_data
-from cpg_bringup.stability.pulses import classify, fly_with_pulse, main
+from cpg_bringup.gains.flight_metrics import load_scenario_data
+from cpg_bringup.loop_config import config_root
+from cpg_bringup.studies.pulses import classify, fly_with_pulse, main
 
-DATA = load_scenario_data(config_dir() / 'scenarios' / 'paper_flight.yaml')
+DATA = load_scenario_data(config_root() / 'scenarios' / 'paper_flight.yaml')
 I_YY = 0.0012          # Table 1
 
 

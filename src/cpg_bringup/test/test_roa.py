@@ -1,10 +1,10 @@
-"""Regions of attraction (cpg_bringup.stability.roa): a tiny seeded run."""
+"""Regions of attraction (cpg_bringup.studies.roa): a tiny seeded run."""
 import math
 import time
 
 import numpy as np
 
-from cpg_bringup.stability import roa
+from cpg_bringup.studies import roa
 
 
 def test_orbit_and_small_perturbation_converge_huge_does_not(tmp_path):

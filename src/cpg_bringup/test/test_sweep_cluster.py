@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from cpg_bringup.analysis import sweep
+from cpg_bringup import sweep
 
 
 def _point_function():

@@ -4,7 +4,7 @@ import time
 
 import pytest
 
-from cpg_bringup.trim import check_run, default_settings, trim_table
+from cpg_bringup.orbits.trim import check_run, default_settings, trim_table
 
 
 @pytest.fixture(scope='module')
@@ -43,7 +43,7 @@ def test_faster_flight_needs_higher_frequency_and_lower_bias(trims):
 
 
 def test_fig7_trend_finds_the_run_where_both_trends_hold():
-    from cpg_bringup.trim import TrimPoint, fig7_trend, trend_line
+    from cpg_bringup.orbits.trim import TrimPoint, fig7_trend, trend_line
 
     def pt(v, f, d0, ok=True):
         return TrimPoint(speed_m_s=v, frequency_hz=f, delta0_deg=d0, converged=ok,

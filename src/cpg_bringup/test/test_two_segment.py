@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cpg_bringup.stability.two_segment import NEAR_LEVEL, near_level_settings, stroke_paths
+from cpg_bringup.studies.two_segment import NEAR_LEVEL, near_level_settings, stroke_paths
 
 
 def test_stroke_paths_split_a_known_figure_eight():

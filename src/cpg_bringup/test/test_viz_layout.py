@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cpg_bringup import live_view, main_job
+from cpg_bringup import live_view, ros_flight
 from cpg_bringup.recording import msgdefs
 from cpg_bringup.viz import body_state, layout
 from cpg_flight_sim import frames
@@ -44,7 +44,7 @@ def _fields(type_name):
 
 
 def test_every_plotted_path_names_a_topic_and_field_that_exist():
-    recorded = {e.split('=')[0]: e.split('=')[1].split('@')[0] for e in main_job.PRESET_TOPICS}
+    recorded = {e.split('=')[0]: e.split('=')[1].split('@')[0] for e in ros_flight.PRESET_TOPICS}
     data = json.loads(layout.layout_json())
     values = list(_values(data['content']))
     assert values

@@ -7,7 +7,7 @@ body of `advance_batch` is what it replaces; the rest of cpg_gym does not change
 
 What is touched, and why:
 
-* `ClosedLoop(...)` built from `config/` as `cpg_bringup.main_job.fly_in_process` builds it
+* `ClosedLoop(...)` built from `config/` as `cpg_bringup.loop_config.build_loop` builds it
   (controller settings from `flight_controller.yaml`, the CPG from `cpg_network.yaml`, the
   vehicle from `vehicle.yaml`) and flown through a scenario's warm-up once (`WarmStart`);
   the episodes' loops take its `LoopOptions`, so they fly the scenario's command path.
@@ -15,7 +15,7 @@ What is touched, and why:
   calls its FlightController (`set_settings`, `update`, `state`). It adds the policy's
   corrections to the CPG parameters the controller sets (below). This is the hook: no
   line of ClosedLoop, the controller, the CPG or the simulator changes.
-* A start state is restored as `cpg_bringup.stability.loop_map.LoopMap` does it: the
+* A start state is restored as `cpg_bringup.orbits.loop_map.LoopMap` does it: the
   simulator reset to a (13,) state at t = 0, `loop.tick = 0`, `loop.event = None`, a copy
   of the warm CPG and of the warm controller (its `last_t` cleared, so its first tick
   integrates one control period).
@@ -39,7 +39,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import os
 import pathlib
 from dataclasses import dataclass
 from functools import lru_cache
@@ -58,15 +57,9 @@ LEAD_LAG_LEFT = ('left_lead_lag', 'left_flap')
 
 
 def default_config_dir() -> pathlib.Path:
-    """The repository's config/: $CPG_FLIGHT_ROOT/config, else the first parent of this
-    file that holds config/flight_controller.yaml, else ./config."""
-    root = os.environ.get('CPG_FLIGHT_ROOT')
-    if root and (pathlib.Path(root) / 'config' / 'flight_controller.yaml').is_file():
-        return pathlib.Path(root) / 'config'
-    for parent in pathlib.Path(__file__).resolve().parents:
-        if (parent / 'config' / 'flight_controller.yaml').is_file():
-            return parent / 'config'
-    return pathlib.Path.cwd() / 'config'
+    """The config directory the loops are built from (`cpg_bringup.loop_config`)."""
+    from cpg_bringup.loop_config import config_root
+    return config_root()
 
 
 class CorrectedController:
@@ -188,16 +181,9 @@ class WarmStart:
 
 
 def _load_config(config_dir: pathlib.Path):
-    from cpg_bringup.main_job import _ros_param, controller_settings_from_params_file
-    from cpg_flight_sim.params import load_vehicle_config
-    from cpg_network.network import default_network
-    settings = controller_settings_from_params_file(config_dir / 'flight_controller.yaml')
-    cpg_params = config_dir / 'cpg_network.yaml'
-    seed = _ros_param(cpg_params, 'cpg_network', 'seed', 0)
-    network = default_network(params_file=cpg_params,
-                              rng=np.random.default_rng(seed) if seed >= 0 else None)
-    vehicle = load_vehicle_config(str(config_dir / 'vehicle.yaml'))
-    return settings, network, vehicle
+    from cpg_bringup import loop_config
+    return (loop_config.controller_settings(config_dir), loop_config.network(config_dir),
+            loop_config.vehicle(config_dir))
 
 
 @lru_cache(maxsize=8)

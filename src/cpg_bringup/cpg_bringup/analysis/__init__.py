@@ -1,13 +1,14 @@
-"""The paper's analyses (Sections IV and V, Fig. 4-10), pure Python: no rclpy.
+"""Analyses of flight logs (Sections IV and V of the paper, Fig. 4-10), pure Python: no
+rclpy. They read a `cpg_bringup.flightlog.FlightLog` (world NED, body FRD, SI, angles in
+rad); only `paper_runs` flies; degrees appear only in `_deg` names and in plot labels.
 
 Modules:
-    progress       -- a small progress bar on stderr (no dependencies).
-    sweep          -- `run_sweep`: parallel, cached, resumable parameter sweeps.
     slow_dynamics  -- per-wingbeat extraction, steady-state/FFT windows, the
                       second-order fit of Section IV, step and ramp schedules.
     metrics        -- scalar summaries of a `FlightLog` (roll, yaw rate, altitude gain...).
     figures        -- the paper's figures as PNG files (matplotlib, Agg backend).
-
-Everything reads a `cpg_bringup.flightlog.FlightLog` (world NED, body FRD, SI,
-angles in rad); degrees appear only in `_deg` names and in plot labels.
+    synthetic      -- a synthetic flight log for the analyses' own tests.
+    paper_runs     -- the paper's runs (Fig. 4, 8, 9), flown in one process through
+                      `loop_config`, the sweeps on `cpg_bringup.sweep`.
+    cli            -- `cpg_analysis` (`python -m cpg_bringup.analysis`), the command.
 """

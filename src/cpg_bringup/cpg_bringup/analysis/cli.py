@@ -105,9 +105,9 @@ def _fly_scenario(args) -> FlightLog:
     from cpg_controller.scenario import load_scenario
 
     from ..command_line import UnknownScenario, scenario_path
-    from . import paper_runs as pr
+    from ..loop_config import config_root, fly_in_process
     try:
-        config_dir = getattr(args, 'config_dir', None) or pr.default_config_dir()
+        config_dir = config_root(getattr(args, 'config_dir', None) or None)
         scenario = load_scenario(scenario_path(args.scenario, config_dir))
     except (UnknownScenario, FileNotFoundError, ValueError) as error:
         raise SystemExit(f'cpg_analysis: --scenario: {" ".join(str(error).split())}') from None
@@ -116,8 +116,7 @@ def _fly_scenario(args) -> FlightLog:
             raise SystemExit(f'cpg_analysis: --duration {args.duration:g}: give a positive '
                              'number of simulated seconds')
         scenario = dataclasses.replace(scenario, duration_s=float(args.duration))
-    from ..main_job import fly_in_process
-    log, _ = fly_in_process(scenario, Path(config_dir))
+    log, _ = fly_in_process(scenario, config_dir)
     return log
 
 
@@ -317,7 +316,8 @@ def _slow_source(args):
                              + ', '.join(f'{t:g} s {s!r}' for t, s in log.events))
         meta['source'] = str(args.npz or args.recording or args.scenario)
         return log, changes, meta
-    cdir = args.config_dir or pr.default_config_dir()
+    from ..loop_config import config_root
+    cdir = config_root(args.config_dir or None)
     rng = np.random.default_rng(args.seed)
     schedules, duration = pr.slow_dynamics_schedules(
         rng, settle_s=args.settle, hold_s=args.hold, f_step_hz=args.f_step_hz,
@@ -396,7 +396,7 @@ def cmd_sweep_bias(args) -> int:
     """Fig. 9: one flight per Delta_0 through run_sweep (cached in OUT/cache), fits, figure."""
     from . import figures as fg
     from . import paper_runs as pr
-    from .sweep import is_failure, run_sweep
+    from ..sweep import is_failure, run_sweep
     for s in args.signal:
         if s not in pr.SIGNAL_AXES:
             raise SystemExit(f'sweep-bias signals: {", ".join(pr.SIGNAL_AXES)}; got {s!r}')
@@ -593,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Entry point of the `cpg_analysis` console script."""
     args = build_parser().parse_args(argv)
-    from .sweep import use_scheduler
+    from ..sweep import use_scheduler
     use_scheduler(getattr(args, 'scheduler', None))
     return args.func(args)
 

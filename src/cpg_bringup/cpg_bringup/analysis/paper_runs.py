@@ -14,7 +14,7 @@
 * `bias_point` / `sweep_bias`: Fig. 9, one flight per Delta_0 with a step into
   it (or a frequency step at it), fitted per signal, through `run_sweep`.
 
-Flights run in-process (`cpg_bringup.main_job.fly_in_process`) from the
+Flights run in-process (`cpg_bringup.loop_config.fly_in_process`) from the
 config/ files: the controller's settings come from config/flight_controller.yaml
 and the scenario's own `settings` override the longitudinal ones (`BASE_SETTINGS`),
 so that the runs do not depend on gains being tuned there. Every scenario starts
@@ -31,6 +31,7 @@ import re
 import numpy as np
 
 from . import slow_dynamics as sd
+from ..loop_config import config_root, fly_in_process
 
 #: The near-trim straight flapping flight (flies ~5.5 m/s, pitch ~16 deg, climbs).
 INITIAL_STATE = {'position_ned_m': [0.0, 0.0, -30.0], 'velocity_body_m_s': [5.3, 0.0, 1.6],
@@ -44,16 +45,6 @@ SIGNAL_AXES = {  # (label, unit, display scale) for sweep_eigenvalues
     'w': ('vertical velocity w (body, down)', 'm/s', 1.0),
     'pitch': ('pitch angle', 'deg', 180 / math.pi),
 }
-
-
-def default_config_dir() -> Path:
-    """config/ of the workspace (found upwards from the current directory, then this file)."""
-    for base in (Path.cwd(), *Path.cwd().parents, *Path(__file__).resolve().parents):
-        c = base / 'config'
-        if (c / 'flight_controller.yaml').is_file() and (c / 'vehicle.yaml').is_file():
-            return c
-    raise FileNotFoundError('no config/ with flight_controller.yaml and vehicle.yaml found; '
-                            'give --config-dir')
 
 
 def config_hash(config_dir) -> str:
@@ -71,17 +62,9 @@ def fly(scenario_mapping: dict, config_dir, quiet: bool = False):
 
     quiet: no progress bar (sweep workers).
     """
-    import contextlib
-    import io
-
     from cpg_controller.scenario import scenario_from_mapping
-
-    from ..main_job import fly_in_process
     scenario = scenario_from_mapping(scenario_mapping, scenario_mapping.get('name', 'run'))
-    if quiet:
-        with contextlib.redirect_stderr(io.StringIO()):
-            return fly_in_process(scenario, Path(config_dir))
-    return fly_in_process(scenario, Path(config_dir))
+    return fly_in_process(scenario, config_dir, progress=not quiet)
 
 
 # --------------------------------------------------------------------------------------
@@ -484,7 +467,7 @@ def sweep_points(biases_deg, *, change='bias', step_deg=5.0, step_hz=0.4, settle
                  record_s=12.0, signals=DEFAULT_SIGNALS, config_dir=None,
                  r2_min: float = 0.9, lateral_limit_deg: float = 5.0) -> list:
     """The points of `sweep_bias` (JSON: the cache key covers every field)."""
-    cdir = Path(config_dir) if config_dir is not None else default_config_dir()
+    cdir = config_root(config_dir)
     common = {'change': change, 'settle_s': float(settle_s), 'record_s': float(record_s),
               'signals': list(signals), 'config_dir': str(cdir.resolve()),
               'config_hash': config_hash(cdir), 'r2_min': float(r2_min),

@@ -56,8 +56,8 @@ import scipy.linalg
 from cpg_controller.controller import (BEAT_CHANNELS, BEAT_INPUTS, BEAT_STATES,
                                        ControllerSettings, FlightController)
 
-from ..stability.floquet import find_periodic_orbit, monodromy, newton_least_squares
-from ..stability.loop_map import LoopMap
+from ..orbits.floquet import find_periodic_orbit, monodromy, newton_least_squares
+from ..orbits.loop_map import LoopMap
 from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate, describe
 
 # The per-tick laws the per-beat design replaces (set to 0 / off unless --keep-laws).
@@ -581,13 +581,8 @@ def main(argv=None) -> int:
 def _run(a, argv) -> int:
     """The command's work, with its parsed arguments `a`."""
     if a.figure:
-        from cpg_controller.scenario import load_scenario
-
-        from ..main_job import fly_in_process
-        from .flight_metrics import config_dir
-        cfg = config_dir()
-        log, wall = fly_in_process(load_scenario(cfg / 'scenarios' /
-                                                 'beat_feedback_straight.yaml'), cfg)
+        from ..loop_config import fly_in_process, load_scenario
+        log, wall = fly_in_process(load_scenario('beat_feedback_straight'))
         worst = flight_figure(log, a.figure)
         print(f'flown {log.t[-1]:.1f} s in {wall:.1f} s wall; largest sync error after the '
               f'handover {worst:.3f} deg; figure {a.figure}')

@@ -39,11 +39,12 @@ from cpg_controller.controller import BEAT_CHANNELS, BEAT_STATES, ControllerSett
 from cpg_controller.envelope import Envelope
 from cpg_flight_sim.simulator import euler_from_state
 
-from ..stability.loop_map import ALTITUDE_M
+from ..command_line import workspace_root
+from ..orbits.loop_map import ALTITUDE_M
 from .beat_lqr import BeatMap, flap_phase, lqr_gain
 
-CONFIG = pathlib.Path(__file__).resolve().parents[4] / 'config'
-DEFAULT_OUT = CONFIG / 'envelope.npz'
+# The table is data of the workspace's config/ (committed), written there.
+DEFAULT_OUT = workspace_root() / 'config' / 'envelope.npz'
 
 # The design settings over config/flight_controller.yaml: the main flight's per-beat
 # settings (its CPG ramp, Delta_0 the mean Delta_32 of its Eq. 19 orbit), per-tick laws
@@ -67,8 +68,8 @@ QUICK = dict(airspeed=(5.3, 6.0), climb=(0.0, 0.6), turn_deg=(0.0, 90.0))
 
 
 def _file_settings() -> ControllerSettings:
-    from ..main_job import controller_settings_from_params_file
-    return controller_settings_from_params_file(CONFIG / 'flight_controller.yaml')
+    from ..loop_config import controller_settings
+    return controller_settings()
 
 
 def start_settings() -> ControllerSettings:
@@ -238,7 +239,7 @@ def linear_section_model(F: EnvelopeMap, z, c):
     the gradient of the flap phase, a deviation dz is slid along the orbit to the
     section, Pi dz = dz - v (e . dz). On (Pi A, Pi B_prev, Pi B) the phase's multiplier
     is 0 instead of 1."""
-    from ..stability.floquet import monodromy
+    from ..orbits.floquet import monodromy
     n, m = z.size, c.size
     A = monodromy(lambda x: F(x, c, c), z, F.map.default_eps())
     w, V = np.linalg.eig(A)

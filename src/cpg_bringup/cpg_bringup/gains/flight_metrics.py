@@ -1,8 +1,7 @@
 """Fly the main job's loop in one process with overrides, and measure the paper's targets.
 
 Shared by the gain searches (glide_search, turn_search) and the paper-flight test:
-`fly(scenario_data, overrides)` builds the loop exactly as `main_job.fly_in_process`
-does from `config/` (controller settings over flight_controller.yaml, the vehicle,
+`fly(scenario_data, overrides)` builds the loop from `config/` with `loop_config` (controller settings over flight_controller.yaml, the vehicle,
 the CPG network), with the controller settings `overrides` applied on top of the
 file; `metrics(log)` returns the figures an independent checker reads from the
 recorded flight (windows as in the paper's Section III).
@@ -15,46 +14,22 @@ import pathlib
 import numpy as np
 import yaml
 
-CONFIG = pathlib.Path(__file__).resolve().parents[4] / 'config'
-
-
-def config_dir() -> pathlib.Path:
-    import os
-    root = os.environ.get('CPG_FLIGHT_ROOT')
-    if root and (pathlib.Path(root) / 'config' / 'flight_controller.yaml').is_file():
-        return pathlib.Path(root) / 'config'
-    if (CONFIG / 'flight_controller.yaml').is_file():
-        return CONFIG
-    return pathlib.Path.cwd() / 'config'
-
 
 def load_scenario_data(path=None) -> dict:
-    path = pathlib.Path(path) if path else config_dir() / 'scenarios' / 'paper_flight_eq19.yaml'
+    from ..loop_config import config_root
+    path = pathlib.Path(path) if path else config_root() / 'scenarios' / 'paper_flight_eq19.yaml'
     return yaml.safe_load(path.read_text())
 
 
 def build_loop(scenario_data: dict, overrides: dict | None = None, cfg=None):
-    """The loop of main_job.fly_in_process, with controller `overrides` (people's names)."""
-    from cpg_controller.controller import ControllerSettings
+    """The loop of `loop_config.build_loop` for a scenario mapping, with controller
+    `overrides` (people's names) and no joint recording."""
     from cpg_controller.scenario import scenario_from_mapping
-    from cpg_flight_sim.params import load_vehicle_config
-    from cpg_network.network import default_network
 
-    from ..closed_loop import ClosedLoop, LoopOptions
-    from ..main_job import (_ros_param, controller_settings_from_params_file,
-                            disturbances_from_params_file)
-    cfg = pathlib.Path(cfg) if cfg else config_dir()
-    settings = controller_settings_from_params_file(cfg / 'flight_controller.yaml')
-    settings = ControllerSettings.from_mapping(overrides or {}, base=settings)
-    scenario = scenario_from_mapping(scenario_data, 'scenario')
-    cpg_params = cfg / 'cpg_network.yaml'
-    seed = _ros_param(cpg_params, 'cpg_network', 'seed', 0)
-    network = default_network(params_file=cpg_params,
-                              rng=np.random.default_rng(seed) if seed >= 0 else None)
-    return ClosedLoop(scenario=scenario, settings=settings,
-                      vehicle=load_vehicle_config(str(cfg / 'vehicle.yaml')), network=network,
-                      options=LoopOptions(record_joints=False),
-                      disturbances=disturbances_from_params_file(cfg / 'flight_sim.yaml'))
+    from ..closed_loop import LoopOptions
+    from ..loop_config import build_loop as build
+    return build(scenario_from_mapping(scenario_data, 'scenario'), cfg, overrides=overrides,
+                 options=LoopOptions(record_joints=False))
 
 
 def fly(scenario_data: dict, overrides: dict | None = None, duration_s: float | None = None,
@@ -143,7 +118,6 @@ def fly_ticks(scenario_file, until_s: float, cfg=None, settings: dict | None = N
     `command_path` if given, else its own) to until_s; per control tick the right flap
     oscillator's phase and the controller's estimate of it (cpg_controller, per-beat
     feedback) [rad]."""
-    import math
     data = load_scenario_data(scenario_file)
     data['settings'] = dict(data.get('settings') or {}, **(settings or {}))
     if command_path is not None:

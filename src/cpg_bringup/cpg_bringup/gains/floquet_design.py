@@ -37,8 +37,8 @@ from scipy.optimize import minimize
 
 from cpg_controller.controller import ControllerSettings, to_people
 
-from ..stability.floquet import find_periodic_orbit, monodromy, newton_least_squares
-from ..stability.loop_map import LoopMap
+from ..orbits.floquet import find_periodic_orbit, monodromy, newton_least_squares
+from ..orbits.loop_map import LoopMap
 
 
 def orbit(P: LoopMap, z0: np.ndarray, settle: int = 40, newton: bool = True):

@@ -36,8 +36,8 @@ import numpy as np
 
 from cpg_controller.controller import ControllerSettings
 
-from ..stability.floquet import find_periodic_orbit
-from ..stability.loop_map import LoopMap
+from ..orbits.floquet import find_periodic_orbit
+from ..orbits.loop_map import LoopMap
 from .floquet_design import (SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate,
                              continuation, radius, turn_orbit)
 from .flight_metrics import fly, fmt, load_scenario_data, metrics, trace
@@ -195,10 +195,9 @@ def bank_variant(changes: dict, data=None) -> dict:
     over 3 s to its value before the bank (roll_ref follows the recovery path)."""
     import copy
     from cpg_controller.controller import to_people
-    from ..main_job import controller_settings_from_params_file
-    from .flight_metrics import config_dir
+    from ..loop_config import controller_settings_from_params_file, config_root
     d = copy.deepcopy(data or load_scenario_data())
-    cfg = config_dir() / 'flight_controller.yaml'
+    cfg = config_root() / 'flight_controller.yaml'
     before = to_people(controller_settings_from_params_file(cfg))
     before.update(d.get('settings') or {})
     timeline = [e for e in d['timeline'] if e.get('label') not in ('slower bank',

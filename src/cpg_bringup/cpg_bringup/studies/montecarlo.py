@@ -54,32 +54,26 @@ def flight_seeds(seed: int, index: int) -> dict:
 
 
 def _config(point):
-    from ..gains.flight_metrics import config_dir
-    return pathlib.Path(point['config_dir']) if point.get('config_dir') else config_dir()
+    from ..loop_config import config_root
+    return config_root(point.get('config_dir') or None)
 
 
 def build_loop(point, disturbed: bool = True):
-    """The main job's in-process loop (main_job.fly_in_process) of the point's scenario,
+    """The in-process loop (`loop_config.build_loop`) of the point's scenario,
     with its disturbances and vehicle factors (disturbed=False: the nominal flight)."""
     from cpg_controller.scenario import load_scenario
     from cpg_flight_sim.disturbances import Disturbances
-    from cpg_flight_sim.params import load_vehicle_config
     from cpg_flight_sim.sensors import SensorParams
     from cpg_flight_sim.variation import apply_factors
     from cpg_flight_sim.wind import Gust, WindParams
-    from cpg_network.network import default_network
 
-    from ..closed_loop import ClosedLoop, LoopOptions
-    from ..main_job import _ros_param, controller_settings_from_params_file
+    from ..closed_loop import LoopOptions
+    from ..loop_config import vehicle as config_vehicle
+    from ..loop_config import build_loop as build
     cfg = _config(point)
-    settings = controller_settings_from_params_file(cfg / 'flight_controller.yaml')
     scenario = load_scenario(point['scenario_file'])
-    cpg_params = cfg / 'cpg_network.yaml'
-    seed = _ros_param(cpg_params, 'cpg_network', 'seed', 0)
-    network = default_network(params_file=cpg_params,
-                              rng=np.random.default_rng(seed) if seed >= 0 else None)
-    vehicle = load_vehicle_config(str(cfg / 'vehicle.yaml'))
-    dist = None
+    vehicle = config_vehicle(cfg)
+    dist = Disturbances()
     if disturbed:
         w = point['wind']
         wind = WindParams(steady_ned_m_s=tuple(w['steady_ned_m_s']),
@@ -99,8 +93,8 @@ def build_loop(point, disturbed: bool = True):
                                           if c not in s['channels']})
         dist = Disturbances(wind=wind, sensors=sensors)
         vehicle = apply_factors(vehicle, point['factors'])
-    return ClosedLoop(scenario=scenario, settings=settings, vehicle=vehicle, network=network,
-                      options=LoopOptions(record_joints=False), disturbances=dist)
+    return build(scenario, cfg, options=LoopOptions(record_joints=False), disturbances=dist,
+                 vehicle_model=vehicle)
 
 
 def _series(log):
@@ -209,10 +203,9 @@ def summarize(flights) -> dict:
 def run(args) -> dict:
     from cpg_controller.scenario import load_scenario
 
-    from ..analysis.sweep import run_sweep
-    from ..main_job import scenario_path
-    from ..gains.flight_metrics import config_dir
-    cfg = pathlib.Path(args.config_dir) if args.config_dir else config_dir()
+    from ..sweep import run_sweep
+    from ..loop_config import config_root, scenario_path
+    cfg = config_root(args.config_dir or None)
     scenario_file = scenario_path(args.scenario, cfg)
     scenario = load_scenario(str(scenario_file))
     if args.duration_s is None:
@@ -345,7 +338,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from ..main_job import JobError
+    from ..command_line import JobError
     args = parser().parse_args(argv)
     if args.n < 1:
         print('cpg_montecarlo: --n must be >= 1', file=sys.stderr)

@@ -62,7 +62,7 @@ def commanded_scenario(path: pathlib.Path) -> pathlib.Path:
 
     from ..commanded import MIN_BOX, random_sequence, sequence_scenario
     seq = random_sequence(np.random.default_rng(1), MIN_BOX, steps=6, glide=False)
-    from ..analysis.sweep import canonical
+    from ..sweep import canonical
     data = canonical(sequence_scenario(seq, 'commanded_flight'))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text('# A commanded flight: setpoint steps drawn by cpg_bringup.commanded '

@@ -25,7 +25,7 @@ Distance: sqrt(sum(((mean_n - mean*) / scale)^2)) with scales 1 m/s (u, v, w),
 5 deg (roll, pitch), 1 rad/s (p, q, r).
 
 Run:
-    python -m cpg_bringup.stability.roa --out DIR [--n 200] [--seed 0] [--workers 2]
+    python -m cpg_bringup.studies.roa --out DIR [--n 200] [--seed 0] [--workers 2]
         [--axes u pitch] [--beats 100] [--tol 0.1]
 Writes DIR/roa.png (green converged, red not, black star the orbit) and
 DIR/roa.json; the points are cached in DIR/cache (resumable, run_sweep).
@@ -35,12 +35,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
-from ..analysis.sweep import run_sweep, use_scheduler
+from ..sweep import run_sweep, use_scheduler
 
 VERSION = 'roa-2'
 BODY = ('u', 'v', 'w', 'roll', 'pitch', 'p', 'q', 'r')
@@ -60,19 +59,19 @@ TUMBLE_RAD = math.radians(90.0)
 
 
 def default_params_file() -> str:
-    root = os.environ.get('CPG_FLIGHT_ROOT') or str(Path(__file__).resolve().parents[4])
-    return str(Path(root) / 'config' / 'flight_controller.yaml')
+    from ..loop_config import config_root
+    return str(config_root() / 'flight_controller.yaml')
 
 
 def straight_settings(params_file: str | None = None):
     """The stable straight flight's settings (flight_controller.yaml, flapping mode)."""
-    from ..main_job import controller_settings_from_params_file
+    from ..loop_config import controller_settings_from_params_file
     return controller_settings_from_params_file(
         params_file or default_params_file()).replace(mode='flapping')
 
 
 def make_map(params_file: str | None = None):
-    from .loop_map import LoopMap
+    from ..orbits.loop_map import LoopMap
     return LoopMap(straight_settings(params_file))
 
 

@@ -30,7 +30,7 @@ deepest fold (largest rho_f) among those with radius < 1. The same fold is then
 flown near level (NEAR_LEVEL: less flap amplitude, a stiffer Eq. 19 loop): its
 multipliers, 30-s flights with roll kicks, Fig. 10 (two_segment_wingtip_level.png).
 
-Run:  python -m cpg_bringup.stability.two_segment --out DIR [--workers 2] [--maxfev 40]
+Run:  python -m cpg_bringup.studies.two_segment --out DIR [--workers 2] [--maxfev 40]
 """
 from __future__ import annotations
 
@@ -48,9 +48,9 @@ from cpg_flight_sim.params import (JOINT_NAMES_TWO_SEGMENT, default_vehicle_conf
 from cpg_network.graph import two_segment_wing
 from cpg_network.network import CpgNetwork, CpgParameters
 
-from ..analysis.sweep import run_sweep, use_scheduler
+from ..sweep import run_sweep, use_scheduler
 from ..closed_loop import ClosedLoop, LoopOptions
-from .loop_map import LoopMap
+from ..orbits.loop_map import LoopMap
 
 VERSION = 'two-seg-1'
 FOLDS = ('right_wing_fold', 'left_wing_fold')

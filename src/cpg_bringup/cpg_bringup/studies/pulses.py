@@ -1,7 +1,7 @@
 """Torque pulses on a scenario's flight: which knocks does the closed loop ride out?
 
 A gust-like test of the whole loop (controller, CPG, simulator in one process, as
-`main_job.fly_in_process` builds it): a body torque (`Simulator.set_disturbance`, Eq. 16's
+`loop_config.build_loop` builds it): a body torque (`Simulator.set_disturbance`, Eq. 16's
 B, body FRD) held for `duration_s` from `t_s`, sized by the pitch-rate (roll-, yaw-rate)
 change it gives a body at rest, delta_omega = B duration / I (I from the vehicle file).
 Each pulse's flight is compared with the undisturbed one:
@@ -12,7 +12,7 @@ Each pulse's flight is compared with the undisturbed one:
     not back   flew to the end but is still away from the undisturbed flight
 
 Run:
-    python -m cpg_bringup.stability.pulses [--scenario paper_flight] [--t 8] [--axis pitch]
+    python -m cpg_bringup.studies.pulses [--scenario paper_flight] [--t 8] [--axis pitch]
         [--kicks-deg-s -134 -67 67 134] [--duration-s 0.1]
 prints one line per pulse and a JSON summary. Measured figures: docs/beat_feedback.md.
 """
@@ -25,10 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.progress import ProgressBar
+from ..progress import ProgressBar
 from ..closed_loop import _Recorder
 from ..command_line import scenario_path, UnknownScenario
-from ..gains.flight_metrics import build_loop, config_dir, load_scenario_data
+from ..gains.flight_metrics import build_loop, load_scenario_data
+from ..loop_config import config_root
 
 AXES = {'roll': 0, 'pitch': 1, 'yaw': 2}
 
@@ -81,7 +82,7 @@ def classify(log, reference, axis: str, kick_deg_s: float, tol_deg: float = 10.0
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='python -m cpg_bringup.stability.pulses',
+    ap = argparse.ArgumentParser(prog='python -m cpg_bringup.studies.pulses',
                                  description=__doc__.splitlines()[0])
     ap.add_argument('--scenario', default='paper_flight',
                     help='a name in config/scenarios/ or a YAML file')
@@ -95,7 +96,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.duration_s <= 0.0:
         ap.error('--duration-s must be > 0')
-    cfg = config_dir()
+    cfg = config_root()
     try:
         data = load_scenario_data(scenario_path(a.scenario, cfg))
     except UnknownScenario as error:

@@ -5,7 +5,7 @@ of the lead-lag/pitch phase difference (Eq. 19) that give steady level flight: a
 periodic orbit of the closed loop whose mean climb rate over a wingbeat is zero
 and whose mean horizontal speed is V.
 
-    python -m cpg_bringup.trim --speeds 4 5 6 7 8 --out runs/trim
+    python -m cpg_bringup.orbits.trim --speeds 4 5 6 7 8 --out runs/trim
 
 Choices (docs/trim.md):
 
@@ -44,28 +44,17 @@ from cpg_controller.controller import ControllerSettings
 from cpg_flight_sim.params import load_vehicle_config
 from cpg_flight_sim.simulator import euler_from_state
 
-from .closed_loop import ClosedLoop, LoopOptions
-from .stability.floquet import find_periodic_orbit, monodromy
-from .stability.loop_map import ALTITUDE_M, LoopMap
+from ..closed_loop import ClosedLoop, LoopOptions
+from .floquet import find_periodic_orbit, monodromy
+from .loop_map import ALTITUDE_M, LoopMap
 
 NOMINAL_CONTROL_PERIOD_S = 0.01
 CPG_STEPS_PER_TICK = 10
-DEFAULT_CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'flight_controller.yaml'
-
-
 def default_settings(path: str | pathlib.Path | None = None) -> ControllerSettings:
-    """The controller's settings from config/flight_controller.yaml (the main job's gains)."""
-    import os
-
-    import yaml
-    if path is None:
-        root = os.environ.get('CPG_FLIGHT_ROOT')
-        path = pathlib.Path(root) / 'config' / 'flight_controller.yaml' if root else DEFAULT_CONFIG
-    data = yaml.safe_load(pathlib.Path(path).read_text()) or {}
-    params = dict((data.get('flight_controller') or {}).get('ros__parameters') or {})
-    for key in ('period_s', 'scenario_file', 'use_sim_time'):
-        params.pop(key, None)
-    return ControllerSettings.from_mapping(params)
+    """The controller's settings from flight_controller.yaml (the main job's gains):
+    `path`, else the config directory's (`loop_config.config_root`)."""
+    from ..loop_config import controller_settings, controller_settings_from_params_file
+    return controller_settings_from_params_file(path) if path else controller_settings()
 
 
 def beat_timing(frequency_hz: float) -> tuple[int, float, float]:
@@ -529,7 +518,7 @@ def main(argv=None) -> int:
                     help='fly each trim in the main loop (10 ms control) and print its means')
     args = ap.parse_args(argv)
     base = default_settings(args.config)
-    from .command_line import default_out
+    from ..command_line import default_out
     out = pathlib.Path(args.out) if args.out else default_out('trim')
     out.mkdir(parents=True, exist_ok=True)
     print(f'trim: K = {base.k_theta:g} rad/rad, K_q = {base.k_q:g} rad/(rad/s), speeds '

@@ -1,10 +1,10 @@
 """Floquet multipliers of periodic flapping flight: across trim speeds or a gain, with a check.
 
-    python -m cpg_bringup.stability.floquet_cli [--trim runs/trim/trim.json | --speeds 5 6 7]
-    python -m cpg_bringup.stability.floquet_cli --gain k_theta --values -2 -3 -4 [--speed 6]
+    python -m cpg_bringup.studies.floquet_cli [--trim runs/trim/trim.json | --speeds 5 6 7]
+    python -m cpg_bringup.studies.floquet_cli --gain k_theta --values -2 -3 -4 [--speed 6]
 
 For each operating point the periodic orbit is found by shooting (the period an
-unknown, `cpg_bringup.trim.shoot`), the monodromy matrix of the one-wingbeat map
+unknown, `cpg_bringup.orbits.trim.shoot`), the monodromy matrix of the one-wingbeat map
 by central differences, and its eigenvalues, the Floquet multipliers. The trivial
 multiplier (a shift along the orbit) is, among the multipliers within 0.02 of 1,
 the one whose eigenvector lies closest to the flow; it is dropped from |mu|max.
@@ -40,11 +40,11 @@ import time
 import numpy as np
 from cpg_controller.controller import ControllerSettings
 
-from ..trim import BeatMap, default_settings, shoot, trim_settings, trim_table
-from . import appendix_a
-from .appendix_a import AppendixAParams
-from .floquet import monodromy
-from .loop_map import describe_multiplier
+from ..orbits.trim import BeatMap, default_settings, shoot, trim_settings, trim_table
+from ..orbits import appendix_a
+from ..orbits.appendix_a import AppendixAParams
+from ..orbits.floquet import monodromy
+from ..orbits.loop_map import describe_multiplier
 
 TOLERANCE = 0.10
 
@@ -309,7 +309,7 @@ def plot(results, xname, path) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--trim', help='trim.json from cpg_bringup.trim (its orbits are used)')
+    ap.add_argument('--trim', help='trim.json from cpg_bringup.orbits.trim (its orbits are used)')
     ap.add_argument('--speeds', type=float, nargs='+', help='trim these speeds first [m/s]')
     ap.add_argument('--gain', help='a ControllerSettings field to vary (SI units, rad)')
     ap.add_argument('--values', type=float, nargs='+', help='values of --gain')
