@@ -1,6 +1,6 @@
 """Floquet design of feedback gains at a periodic flapping orbit (straight or banked).
 
-The closed loop's Poincare map over one wingbeat (`stability.loop_map.LoopMap`)
+The closed loop's Poincare map over one wingbeat (`orbits.loop_map.LoopMap`)
 has a fixed point for steady straight flight and also for a steady banked turn
 (heading and position are cyclic; roll is part of the map's state). Around such
 an orbit the monodromy matrix's multipliers (dropping the trivial one, the CPG's

@@ -15,7 +15,7 @@ beat, rate = (|dz_N| / |dz_0|)^(1/N); it must agree with |mu|max within 10 %.
 The rate in the mode's own coordinates (V^-1 dz, exact for a complex pair) is
 printed too.
 
-The Appendix A model (stability/appendix_a.py), with the full vehicle's mass, I_yy,
+The Appendix A model (orbits/appendix_a.py), with the full vehicle's mass, I_yy,
 wing, root offset and c.p., the same gains and lead-lag phase Delta = Delta_21 +
 Delta_0 - K theta - K_q q, in two variants ('vehicle': with the stroke-plane angle,
 c_m0, rotational lift, pitch damping and exact flow of the full model; 'printed':
@@ -119,7 +119,7 @@ def appendix_a_multipliers(settings: ControllerSettings, period_s: float, z: np.
                            means: dict, vehicle=None, previous: dict | None = None) -> dict:
     """The Appendix A model's orbits next to the full model's orbit z (period_s, means).
 
-    Two variants (stability/appendix_a.py, docs/stability.md): 'vehicle', with the full
+    Two variants (orbits/appendix_a.py, docs/stability.md): 'vehicle', with the full
     vehicle's stroke-plane angle, c_m0, rotational lift, pitch damping and exact flow,
     and 'printed', the appendix as printed (sign erratum fixed). Both take the full
     model's mass, I_yy, wing, root offset, c.p., amplitudes, biases and gains, the
