@@ -151,93 +151,239 @@ def wrap_angle(x: float) -> float:
     return (x + math.pi) % (2.0 * math.pi) - math.pi
 
 
+# The accepted range of a number setting unless its field says otherwise (internal units).
+GENERIC_RANGE = (-1.0e3, 1.0e3)
+GENERIC_ANGLE_RANGE = (_deg(-360.0), _deg(360.0))
+
+
+def setting(default, doc: str, unit: str, lo: float | None = None, hi: float | None = None,
+            *, angle: bool = False):
+    """A `ControllerSettings` field that documents itself: `metadata` holds `doc` (what it
+    is), `unit` (internal SI, angles in rad; '-': none: a switch, text, a ratio), `range`
+    ((lo, hi) accepted through the node's parameters, in the unit; None for a switch, text
+    or a vector; the generic range unless given) and `angle` (exposed to people in degrees
+    as `<name>_deg`). The node declares its parameters from these (`people_docs`)."""
+    is_number = isinstance(default, float)
+    generic = GENERIC_ANGLE_RANGE if angle else GENERIC_RANGE
+    accepted = (generic[0] if lo is None else lo, generic[1] if hi is None else hi) \
+        if is_number else None
+    return field(default=default, metadata={'doc': doc, 'unit': unit, 'range': accepted,
+                                            'angle': angle})
+
+
+def angle(default: float, doc: str, unit: str = 'rad', lo: float | None = None,
+          hi: float | None = None):
+    """A `setting` in rad (or rad per unit) that people set in degrees as `<name>_deg`."""
+    return setting(default, doc, unit, lo, hi, angle=True)
+
+
 @dataclass(frozen=True)
 class ControllerSettings:
     """Every gain, setpoint and rate of the controller. SI units, angles in rad.
 
     Build from a mapping whose angle keys end in `_deg` with `from_mapping`; the
-    ROS node declares each field (angles as `<name>_deg`) as a parameter.
+    ROS node declares each field (angles as `<name>_deg`) as a parameter. Each field's
+    description, unit and accepted range are its metadata (`setting`, `people_docs`).
     """
 
-    mode: str = 'flapping'
-    transition_s: float = 0.5          # sigma ramp time between modes [s]
+    mode: str = setting(
+        'flapping', f'flight mode: {" | ".join(MODES)}; gliding: sigma = -1 (Eq. 1: the '
+        'oscillators rest at their biases) and the glide laws; flapping: sigma = +1', '-')
+    transition_s: float = setting(
+        0.5, 'sigma ramp time between the modes (sigma linear from -1 to +1; the Hopf radius '
+        'follows sqrt(max(sigma, 0)) rho)', 's', 0.01, 10.0)
     # CPG network constants (Table 1).
-    coupling_gain: float = 50.0        # k
-    convergence_rate: float = 10.0     # lambda
+    coupling_gain: float = setting(
+        50.0, 'coupling gain k of the CPG network (Eq. 2; Table 1: 50)', '1/s', 0.0, 1000.0)
+    convergence_rate: float = setting(
+        10.0, 'convergence rate lambda of the oscillators to their limit cycle (Eq. 1; '
+        'Table 1: 10)', '1/s', 0.1, 1000.0)
     # Phase offsets and amplitudes: 0, Eq. (2) (in force at once, the coupling pulls);
     # T > 0, the CPG ramps them over T with the oscillators turned and scaled along,
     # synchronized throughout (beyond the paper, docs/cpg_network.md).
-    synchronized_ramp_s: float = 0.0
-    split_cycle_delta_rad_s: float = 0.0
-    amp_flap: float = _deg(50.0)       # rho_1 = rho_5
-    amp_pitch: float = _deg(30.0)      # rho_2 = rho_6
-    amp_lead_lag: float = _deg(15.0)   # rho_3 = rho_7
-    bias_flap: float = 0.0             # a_1 = a_5
-    bias_pitch: float = 0.0            # a_2 = a_6
-    bias_lead_lag: float = _deg(-5.0)  # a_3 = a_7
+    synchronized_ramp_s: float = setting(
+        0.0, 'changes of the phase offsets and amplitudes: 0 = Eq. 2, in force at once, the '
+        'coupling pulls; T > 0 = the CPG ramps them over T with the oscillators turned and '
+        'scaled along, synchronized throughout (beyond the paper, docs/cpg_network.md)', 's',
+        0.0, 10.0)
+    split_cycle_delta_rad_s: float = setting(
+        0.0, 'split-cycle delta of Eq. 3, 0 <= delta < omega/2; 0 = symmetric stroke',
+        'rad/s', 0.0, 100.0)
+    amp_flap: float = angle(
+        _deg(50.0), 'flap amplitude rho_1 = rho_5 (Eq. 1; Table 1: phi_w,max = 50 deg)',
+        lo=_deg(0.1), hi=_deg(90.0))
+    amp_pitch: float = angle(
+        _deg(30.0), 'wing pitch amplitude rho_2 = rho_6 (Table 1: theta_w,max = 30 deg)',
+        lo=_deg(0.1), hi=_deg(90.0))
+    amp_lead_lag: float = angle(
+        _deg(15.0), 'lead-lag amplitude rho_3 = rho_7 (Table 1: psi_w,max = 15 deg), the '
+        'rho_ll the lateral laws break', lo=_deg(0.1), hi=_deg(90.0))
+    bias_flap: float = angle(0.0, 'flap bias a_1 = a_5 (Eq. 1; Table 1: 0)')
+    bias_pitch: float = angle(0.0, 'wing pitch bias a_2 = a_6 (Table 1: 0)')
+    bias_lead_lag: float = angle(_deg(-5.0), 'lead-lag bias a_3 = a_7 (Table 1: -5 deg)')
     # Flapping, longitudinal (Eq. 19) and frequency.
-    frequency_hz: float = 9.0
-    hold_frequency: bool = False
-    k_f_climb: float = 0.0             # Hz per (m/s) of climb-rate error
-    climb_rate_ref: float = 0.0        # [m/s]
-    frequency_min_hz: float = 2.0
-    frequency_max_hz: float = 20.0
-    delta_nominal: float = _deg(90.0)  # Delta of Eq. 20 (nominal Delta_21 = Delta_65)
-    delta0: float = _deg(-180.0)       # Delta_0 of Eq. 19
-    k_theta: float = 0.0               # K of Eq. 19 [rad/rad]
-    k_q: float = 0.0                   # derivative feedback on pitch rate [rad/(rad/s)]
-    theta_ref: float = 0.0             # zero point of the pitch feedback [rad]
-    delta32_limit: float = _deg(120.0)  # |Delta_32 - Delta_0| saturation [rad]
+    frequency_hz: float = setting(
+        9.0, 'flapping frequency f_0 (omega = 2 pi f), plus k_f_climb times the climb-rate '
+        'error, within frequency_min_hz .. frequency_max_hz', 'Hz', 0.1, 50.0)
+    hold_frequency: bool = setting(
+        False, "hold the frequency at its value (the paper's omega_dot = 0 in the turn); "
+        'off: f_0 with the climb-rate feedback', '-')
+    k_f_climb: float = setting(
+        0.0, 'frequency feedback on the climb-rate error climb_rate_ref - climb rate',
+        'Hz/(m/s)')
+    climb_rate_ref: float = setting(
+        0.0, 'climb-rate reference of the frequency feedback, up positive', 'm/s')
+    frequency_min_hz: float = setting(
+        2.0, 'lowest frequency the controller commands', 'Hz', 0.1, 50.0)
+    frequency_max_hz: float = setting(
+        20.0, 'highest frequency the controller commands', 'Hz', 0.1, 50.0)
+    delta_nominal: float = angle(
+        _deg(90.0), 'Delta of Eq. 20: the nominal flap/pitch phase offset Delta_21 = '
+        'Delta_65 (the paper: 90 deg)')
+    delta0: float = angle(
+        _deg(-180.0), 'Delta_0 of Eq. 19: the nominal lead-lag/pitch phase difference '
+        'Delta_32 = Delta_76 = Delta_0 - K (theta - theta_ref) - K_q q; selects climb or '
+        'descent')
+    k_theta: float = setting(
+        0.0, 'K of Eq. 19: proportional feedback of the body pitch theta on Delta_32',
+        'rad/rad')
+    k_q: float = setting(
+        0.0, 'K_q: derivative feedback of the pitch rate q on Delta_32 (the paper\'s '
+        '"derivative feedback for lead-lag coupling" in the turn)', 'rad/(rad/s)')
+    theta_ref: float = angle(
+        0.0, 'zero point of the pitch feedback of Eq. 19 (the paper shifts it in the turn)')
+    delta32_limit: float = angle(
+        _deg(120.0), 'saturation of the feedback part of Eq. 19: |K (theta - theta_ref) + '
+        'K_q q| at most this')
     # Lateral.
-    asym_delta: float = 0.0            # delta of Eq. 20 [rad]
-    yaw_damping: bool = True
-    k_r: float = 0.0                   # lead-lag amplitude difference per yaw rate [rad/(rad/s)]
-    roll_hold: bool = True             # roll feedback into the lead-lag amplitude (beyond the paper)
-    k_phi: float = 0.0                 # ... per roll error [rad/rad] (beyond the paper)
-    k_phi_i: float = 0.0               # ... per integrated roll error [rad/(rad s)]
-    k_p: float = 0.0                   # ... per roll rate [rad/(rad/s)] (beyond the paper)
-    k_asym_phi: float = 0.0            # pitch-phase asymmetry per roll error (beyond the paper)
-    k_asym_p: float = 0.0              # pitch-phase asymmetry per roll rate (beyond the paper)
-    roll_ref: float = 0.0              # [rad]
-    lead_lag_diff_limit: float = _deg(10.0)
+    asym_delta: float = angle(
+        0.0, 'delta of Eq. 20: pitch-phase symmetry breaking, Delta_65 = Delta + delta, '
+        "Delta_21 = Delta - delta (roll and proverse yaw; the paper's turn: 3 deg)")
+    yaw_damping: bool = setting(
+        True, 'yaw damping by lead-lag amplitude breaking (Section III): rho_3 = rho_ll + dr, '
+        'rho_7 = rho_ll - dr with dr = k_r r', '-')
+    k_r: float = setting(
+        0.0, 'lead-lag amplitude difference dr per yaw rate r (yaw damping)', 'rad/(rad/s)')
+    roll_hold: bool = setting(
+        True, 'roll feedback into the lead-lag amplitude difference: dr += k_phi (phi - '
+        'roll_ref) + k_phi_i int (phi - roll_ref) dt + k_p p (beyond the paper)', '-')
+    k_phi: float = setting(
+        0.0, 'lead-lag amplitude difference per roll error phi - roll_ref (roll hold, beyond '
+        'the paper)', 'rad/rad')
+    k_phi_i: float = setting(
+        0.0, 'lead-lag amplitude difference per integrated roll error (roll hold, beyond the '
+        'paper; the integral bounded to keep its term within lead_lag_diff_limit)',
+        'rad/(rad s)')
+    k_p: float = setting(
+        0.0, 'lead-lag amplitude difference per roll rate p (roll hold, beyond the paper)',
+        'rad/(rad/s)')
+    k_asym_phi: float = setting(
+        0.0, 'pitch-phase asymmetry (delta of Eq. 20) per roll error: delta -= k_asym_phi '
+        '(phi - roll_ref) (beyond the paper)', 'rad/rad')
+    k_asym_p: float = setting(
+        0.0, 'pitch-phase asymmetry (delta of Eq. 20) per roll rate: delta -= k_asym_p p '
+        '(beyond the paper)', 'rad/(rad/s)')
+    roll_ref: float = angle(
+        0.0, 'roll reference phi_ref of roll hold and the asymmetry feedback; a banked turn '
+        'is flown by moving it (beyond the paper)')
+    lead_lag_diff_limit: float = angle(
+        _deg(10.0), 'largest |dr|, the lead-lag amplitude difference of yaw damping, roll '
+        'hold and the per-beat feedback; must be below amp_lead_lag')
     # Gliding (sigma = -1).
-    glide_theta_ref: float = 0.0
-    glide_gamma_ref: float = _deg(-10.0)
-    glide_alpha_w_ref: float = _deg(8.0)
-    glide_kp_lead_lag: float = 0.0
-    glide_ki_lead_lag: float = 0.0
-    glide_kd_lead_lag: float = 0.0
-    glide_kp_flap: float = 0.0
-    glide_ki_flap: float = 0.0
-    glide_kd_flap: float = 0.0
-    glide_ki_pitch: float = 0.0
-    glide_bias_limit: float = _deg(30.0)
-    glide_fade_s: float = 0.0          # glide PIDs fade out over this after the switch (beyond the paper)
+    glide_theta_ref: float = angle(
+        0.0, 'gliding: body pitch reference of the PID on the lead-lag bias (Section II.C)')
+    glide_gamma_ref: float = angle(
+        _deg(-10.0), 'gliding: flight-path angle reference (gamma = theta - alpha) of the PID '
+        'on the flap bias (Section II.C)')
+    glide_alpha_w_ref: float = angle(
+        _deg(8.0), 'gliding: wing angle-of-attack reference (alpha + wing pitch bias) of the '
+        'integral control of the wing pitch bias, for a constant wing angle of attack '
+        '(Section II.C)')
+    glide_kp_lead_lag: float = setting(
+        0.0, 'gliding: proportional gain of the lead-lag bias on the body pitch error',
+        'rad/rad')
+    glide_ki_lead_lag: float = setting(
+        0.0, 'gliding: integral gain of the lead-lag bias on the body pitch error (on when '
+        '> 0)', 'rad/(rad s)')
+    glide_kd_lead_lag: float = setting(
+        0.0, 'gliding: derivative gain of the lead-lag bias, on the measured pitch rate q',
+        'rad/(rad/s)')
+    glide_kp_flap: float = setting(
+        0.0, 'gliding: proportional gain of the flap bias on the flight-path angle error',
+        'rad/rad')
+    glide_ki_flap: float = setting(
+        0.0, 'gliding: integral gain of the flap bias on the flight-path angle error (on when '
+        '> 0)', 'rad/(rad s)')
+    glide_kd_flap: float = setting(
+        0.0, 'gliding: derivative gain of the flap bias; the flight-path rate is not measured '
+        '(taken as 0), so it has no effect', 'rad/(rad/s)')
+    glide_ki_pitch: float = setting(
+        0.0, 'gliding: integral gain (the only term, as in the paper) of the wing pitch bias '
+        'on the wing angle-of-attack error (on when > 0)', 'rad/(rad s)')
+    glide_bias_limit: float = angle(
+        _deg(30.0), 'gliding: largest |bias| each glide loop adds (and its integral)')
+    glide_fade_s: float = setting(
+        0.0, 'after the switch to flapping the glide loops keep acting, faded linearly to zero '
+        "over this (0: off at the switch, the paper's law; beyond the paper)", 's')
     # Per-beat state feedback on the Poincare section (beyond the paper).
-    beat_feedback: bool = False
-    beat_gain: tuple = (0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS))  # K, row-major
-    # y* = u, v, w [m/s], roll, pitch [rad], p, q, r [rad/s] of the orbit at the section.
-    beat_state_ref: tuple = (0.0,) * BEAT_STATES
-    beat_input_ref: tuple = (0.0,) * BEAT_INPUTS   # c* of the orbit [rad]
-    beat_section_phase: float = 0.0    # flap phase estimate at the section [rad]
-    beat_rate_limit: float = 0.0       # largest change of a correction per beat [rad]; 0: none
-    beat_input_limit: float = _deg(10.0)  # largest |c - c*| [rad]
+    beat_feedback: bool = setting(
+        False, 'per-beat state feedback on the Poincare section, c_n = c* - K [y_n - y*, '
+        'c_{n-1} - c*] once per wingbeat (beyond the paper, docs/beat_feedback.md)', '-')
+    beat_gain: tuple = setting(
+        (0.0,) * (BEAT_INPUTS * (BEAT_STATES + BEAT_INPUTS)),
+        'K of the per-beat law, 48 numbers: 4 rows (delta0, asym, lead_lag_diff, '
+        'lead_lag_phase_diff) x 12 columns (u v w roll pitch p q r and the 4 corrections of '
+        'the last beat), row-major', 'rad/(m/s), rad/rad, rad/(rad/s), rad/rad by column')
+    beat_state_ref: tuple = setting(
+        (0.0,) * BEAT_STATES, "y* of the per-beat law, the orbit's body state at the "
+        'section, 8 numbers: u v w, roll pitch, p q r', 'm/s, rad, rad/s')
+    beat_input_ref: tuple = setting(
+        (0.0,) * BEAT_INPUTS, "c* of the per-beat law, the orbit's 4 corrections (delta0, "
+        'asym, lead_lag_diff, lead_lag_phase_diff)', 'rad')
+    beat_section_phase: float = angle(
+        0.0, "the flap oscillator's phase at the Poincare section (on the controller's "
+        'estimate from its own commands, docs/beat_feedback.md)')
+    beat_rate_limit: float = angle(
+        0.0, 'largest change of a per-beat correction from one beat to the next; 0: none',
+        'rad/beat')
+    beat_input_limit: float = angle(
+        _deg(10.0), 'largest |c - c*| of each per-beat correction')
     # Setpoint control (beyond the paper, docs/commanded_flight.md): the per-beat law with
     # references and gains scheduled on the envelope (cpg_controller.envelope).
-    setpoint_control: bool = False
-    setpoint_airspeed: float = 5.8     # [m/s]
-    setpoint_climb_rate: float = 0.0   # [m/s], up positive
-    setpoint_turn_rate: float = 0.0    # heading rate [rad/s], ENU: positive = left turn
-    setpoint_airspeed_accel: float = 0.5   # reference filter: largest d(airspeed)/dt [m/s^2]
-    setpoint_climb_accel: float = 0.5      # ... d(climb rate)/dt [m/s^2]
-    setpoint_turn_accel: float = _deg(25.0)  # ... d(turn rate)/dt [rad/s^2]
-    setpoint_integral_gain: float = 0.5    # integral action on the tracked quantities [1/s]
-    setpoint_integral_delay_s: float = 1.0  # ... from this long after the reference arrives
-    setpoint_integral_limit: float = 0.5   # largest |integral| as a fraction of the range
-    setpoint_capture_s: float = 3.0    # flapping at full amplitude this long before the handover
-    setpoint_phase_lock_gain: float = 0.5   # fraction of the section's phase error removed per beat
-    setpoint_phase_lock_limit: float = 0.02  # largest relative frequency change for it
-    setpoint_handover_s: float = 0.55  # per-tick laws out, design settings in, over this
+    setpoint_control: bool = setting(
+        False, 'setpoint control: the per-beat law with references and gains scheduled on the '
+        'flight envelope (beyond the paper, docs/commanded_flight.md); a setpoint given turns '
+        'it on', '-')
+    setpoint_airspeed: float = setting(
+        5.8, 'airspeed setpoint (flapping; inside the envelope)', 'm/s', 0.0, 50.0)
+    setpoint_climb_rate: float = setting(
+        0.0, 'climb-rate setpoint, up positive', 'm/s', -20.0, 20.0)
+    setpoint_turn_rate: float = angle(
+        0.0, 'heading-rate setpoint, world ENU: positive is a left turn (REP-103)', 'rad/s')
+    setpoint_airspeed_accel: float = setting(
+        0.5, 'reference filter: largest d(airspeed)/dt of the reference tracked', 'm/s^2')
+    setpoint_climb_accel: float = setting(
+        0.5, 'reference filter: largest d(climb rate)/dt of the reference tracked', 'm/s^2')
+    setpoint_turn_accel: float = angle(
+        _deg(25.0), 'reference filter: largest d(turn rate)/dt of the reference tracked',
+        'rad/s^2')
+    setpoint_integral_gain: float = setting(
+        0.5, 'integral action on the tracked quantities (it shifts the envelope point looked '
+        'up)', '1/s')
+    setpoint_integral_delay_s: float = setting(
+        1.0, 'the integral acts once every reference has been still this long', 's')
+    setpoint_integral_limit: float = setting(
+        0.5, "largest |integral| as a fraction of the axis's range in the envelope", '-')
+    setpoint_capture_s: float = setting(
+        3.0, 'flapping at full amplitude this long before the handover', 's')
+    setpoint_phase_lock_gain: float = setting(
+        0.5, "phase lock: fraction of the section's phase error removed per beat (by the "
+        'frequency)', '-')
+    setpoint_phase_lock_limit: float = setting(
+        0.02, 'phase lock: largest relative frequency change', '-')
+    setpoint_handover_s: float = setting(
+        0.55, "handover: the per-tick laws out, the envelope's design settings in, over this",
+        's')
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -318,13 +464,48 @@ class ControllerSettings:
         return dataclasses.replace(self, **changes)
 
 
-ANGLE_FIELDS = frozenset({
-    'amp_flap', 'amp_pitch', 'amp_lead_lag', 'bias_flap', 'bias_pitch', 'bias_lead_lag',
-    'delta_nominal', 'delta0', 'theta_ref', 'delta32_limit', 'asym_delta', 'roll_ref',
-    'lead_lag_diff_limit', 'glide_theta_ref', 'glide_gamma_ref', 'glide_alpha_w_ref',
-    'glide_bias_limit', 'beat_section_phase', 'beat_rate_limit', 'beat_input_limit',
-    'setpoint_turn_rate', 'setpoint_turn_accel',
-})
+# Fields in rad (or rad per unit), exposed to people in degrees as `<name>_deg`.
+ANGLE_FIELDS = frozenset(f.name for f in dataclasses.fields(ControllerSettings)
+                         if f.metadata.get('angle'))
+
+
+@dataclass(frozen=True)
+class SettingDoc:
+    """A setting as people see it (a ROS parameter): `name` (`<field>_deg` for an angle),
+    the field's name, what it is, its unit and accepted range in people's units (deg for an
+    angle; range None for a switch, text or a vector)."""
+
+    name: str
+    field_name: str
+    doc: str
+    unit: str
+    range: tuple | None
+
+    @property
+    def description(self) -> str:
+        """The parameter's description: what it is [unit]."""
+        return f'{self.doc} [{self.unit}]'
+
+
+def _to_degrees(x: float) -> float:
+    # Rounded to 1e-9 deg so that a range given in degrees reads back exactly.
+    return round(math.degrees(x), 9)
+
+
+def people_docs() -> dict:
+    """`SettingDoc` of every setting by people's name, in field order, from the fields'
+    metadata (`setting`)."""
+    out = {}
+    for f in dataclasses.fields(ControllerSettings):
+        doc, unit, accepted = f.metadata['doc'], f.metadata['unit'], f.metadata['range']
+        name = f.name
+        if f.name in ANGLE_FIELDS:
+            name = f.name + '_deg'
+            unit = unit.replace('rad', 'deg')
+            if accepted is not None:
+                accepted = tuple(_to_degrees(x) for x in accepted)
+        out[name] = SettingDoc(name, f.name, doc, unit, accepted)
+    return out
 
 
 def to_internal(values: Mapping) -> dict:

@@ -10,7 +10,9 @@ lockstep promise of docs/architecture.md). It keeps no timer of its own, so the
 same node runs in lockstep and on the wall clock: it follows the odometry.
 
 Every field of `ControllerSettings` is a ROS parameter (angles as `<name>_deg`),
-tunable while flying. A scenario file (`scenario_file`) drives the settings over
+tunable while flying, declared from the field: its description, unit and accepted range
+(`controller.setting`, `controller.people_docs`; in degrees for `<name>_deg`), so that
+`cpg_param list flight_controller` documents every setting. A scenario file (`scenario_file`) drives the settings over
 time; a value a person sets by hand holds until the scenario next sets the same
 setting.
 
@@ -49,34 +51,16 @@ from std_msgs.msg import String
 
 from . import contract
 from .controller import (ANGLE_FIELDS, MODES, ControllerSettings, FlightController,
-                         to_internal, to_people)
+                         people_docs, to_internal, to_people)
 from .ros_frames import odometry_arrays_to_state
 from .scenario import load_scenario
 
-# Ranges for people's parameters; anything not listed gets the generic range.
-RANGES = {
-    'transition_s': (0.01, 10.0), 'coupling_gain': (0.0, 1000.0),
-    'convergence_rate': (0.1, 1000.0), 'split_cycle_delta_rad_s': (0.0, 100.0),
-    'synchronized_ramp_s': (0.0, 10.0),
-    'frequency_hz': (0.1, 50.0), 'frequency_min_hz': (0.1, 50.0),
-    'frequency_max_hz': (0.1, 50.0),
-    'amp_flap_deg': (0.1, 90.0), 'amp_pitch_deg': (0.1, 90.0), 'amp_lead_lag_deg': (0.1, 90.0),
-}
-GENERIC_ANGLE_RANGE = (-360.0, 360.0)
-GENERIC_RANGE = (-1.0e3, 1.0e3)
 # Setpoint parameters (the issue's names) -> the settings' people names.
 SETPOINT_PARAMS = {'setpoint.airspeed_m_s': 'setpoint_airspeed',
                    'setpoint.climb_rate_m_s': 'setpoint_climb_rate',
                    'setpoint.turn_rate_deg_s': 'setpoint_turn_rate_deg',
                    'setpoint.mode': 'mode'}
 _PEOPLE_TO_PARAM = {v: k for k, v in SETPOINT_PARAMS.items() if v != 'mode'}
-SETPOINT_DESCRIPTIONS = {
-    'setpoint.airspeed_m_s': ('airspeed setpoint [m/s] (flapping; inside the envelope)',
-                              (0.0, 50.0)),
-    'setpoint.climb_rate_m_s': ('climb-rate setpoint [m/s], up positive', (-20.0, 20.0)),
-    'setpoint.turn_rate_deg_s': ('heading-rate setpoint [deg/s], world ENU: positive is a '
-                                 'left turn (REP-103)', (-360.0, 360.0)),
-}
 
 
 def _time_s(stamp) -> float:
@@ -168,36 +152,27 @@ class FlightControllerNode(Node):
             description='after this long without a cmd_vel (controller time) the setpoint '
                         'returns to the last flight_setpoint, else the parameters [s]',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+        # Every setting: description, unit and range from its field (people_docs).
+        docs = people_docs()
         self.declare_parameter('setpoint.mode', 'flapping', ParameterDescriptor(
-            description=f'flight mode under setpoint control: {" | ".join(MODES)} (the same '
+            description=f'{docs["mode"].description} (under setpoint control; the same '
                         'setting as mode)'))
-        for name, value in to_people(ControllerSettings()).items():
-            if name in _PEOPLE_TO_PARAM:
-                alias = _PEOPLE_TO_PARAM[name]
-                text, (lo, hi) = SETPOINT_DESCRIPTIONS[alias]
-                self.declare_parameter(alias, float(value), ParameterDescriptor(
-                    description=text, type=ParameterType.PARAMETER_DOUBLE,
-                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
-                continue
-            if isinstance(value, bool):
-                self.declare_parameter(name, value, ParameterDescriptor(
-                    description=f'controller switch {name}'))
-            elif isinstance(value, str):
-                self.declare_parameter(name, value, ParameterDescriptor(
-                    description=f'flight mode: {" | ".join(MODES)}'))
+        defaults = to_people(ControllerSettings())
+        for name, doc in docs.items():
+            value = defaults[name]
+            if isinstance(value, (bool, str)):
+                descriptor = ParameterDescriptor(description=doc.description)
             elif isinstance(value, tuple):
-                self.declare_parameter(name, [float(x) for x in value], ParameterDescriptor(
-                    description=f'controller setting {name} ({len(value)} numbers, SI; '
-                                'docs/beat_feedback.md)',
-                    type=ParameterType.PARAMETER_DOUBLE_ARRAY))
+                value = [float(x) for x in value]
+                descriptor = ParameterDescriptor(description=doc.description,
+                                                 type=ParameterType.PARAMETER_DOUBLE_ARRAY)
             else:
-                lo, hi = RANGES.get(name, GENERIC_ANGLE_RANGE if name.endswith('_deg')
-                                    else GENERIC_RANGE)
-                unit = 'deg' if name.endswith('_deg') else 'SI'
-                self.declare_parameter(name, float(value), ParameterDescriptor(
-                    description=f'controller setting {name} [{unit}]',
-                    type=ParameterType.PARAMETER_DOUBLE,
-                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+                value = float(value)
+                lo, hi = doc.range
+                descriptor = ParameterDescriptor(
+                    description=doc.description, type=ParameterType.PARAMETER_DOUBLE,
+                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+            self.declare_parameter(_PEOPLE_TO_PARAM.get(name, name), value, descriptor)
         # Values given at start (params file, -p) count as the base settings.
         self._base = {}
         for name in to_people(ControllerSettings()):
