@@ -70,7 +70,7 @@ def parameter_tables() -> str:
                 for n, d in zip(names, descs):
                     ptype = Parameter.Type(d.type).name.lower()
                     ro = 'yes' if d.read_only else ('while flying' if n in rebuild else '')
-                    text = d.description.replace('|', '/').replace('\n', ' ')
+                    text = d.description.replace('|', r'\|').replace('\n', ' ')
                     out.append(f'| `{n}` | {ptype} | {_range(d)} | {ro} | {text} |')
                 out.append('')
             finally:
