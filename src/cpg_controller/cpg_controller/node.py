@@ -12,9 +12,9 @@ same node runs in lockstep and on the wall clock: it follows the odometry.
 Every field of `ControllerSettings` is a ROS parameter (angles as `<name>_deg`),
 tunable while flying, declared from the field: its description, unit and accepted range
 (`controller.setting`, `controller.people_docs`; in degrees for `<name>_deg`), so that
-`cpg_param list flight_controller` documents every setting. A scenario file (`scenario_file`) drives the settings over
-time; a value a person sets by hand holds until the scenario next sets the same
-setting.
+`cpg_param list flight_controller` documents every setting. A scenario file
+(`scenario_file`) drives the settings over time; a value a person sets by hand holds
+until the scenario next sets the same setting.
 
 Setpoints (docs/commanded_flight.md): the parameters `setpoint.mode`,
 `setpoint.airspeed_m_s`, `setpoint.climb_rate_m_s`, `setpoint.turn_rate_deg_s` (ENU: +
