@@ -497,6 +497,9 @@ def people_docs() -> dict:
     metadata (`setting`)."""
     out = {}
     for f in dataclasses.fields(ControllerSettings):
+        if 'doc' not in f.metadata:
+            raise TypeError(f'ControllerSettings.{f.name} has no description: define it '
+                            'with setting(default, doc, unit, lo, hi) or angle(...)')
         doc, unit, accepted = f.metadata['doc'], f.metadata['unit'], f.metadata['range']
         name = f.name
         if f.name in ANGLE_FIELDS:
