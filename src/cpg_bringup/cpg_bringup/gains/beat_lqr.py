@@ -56,7 +56,8 @@ import scipy.linalg
 from cpg_controller.controller import (BEAT_CHANNELS, BEAT_INPUTS, BEAT_STATES,
                                        ControllerSettings, FlightController)
 
-from ..orbits.floquet import find_periodic_orbit, monodromy, newton_least_squares
+from ..orbits.floquet import find_periodic_orbit, monodromy
+from ..orbits.newton import damped_newton
 from ..orbits.loop_map import LoopMap
 from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate, describe
 
@@ -278,7 +279,9 @@ def banked_orbit(F: BeatMap, x: np.ndarray, roll: float | None, rate: float | No
             parts.append([(flap_phase(z) - phase + math.pi) % (2 * math.pi) - math.pi])
         return np.concatenate(parts)
 
-    x, res = newton_least_squares(resid, x, eps, tol=tol, max_iter=iters, backtracks=6)
+    sol = damped_newton(resid, x, eps, tol=tol, max_iter=iters, backtracks=6,
+                        keep_last_trial=True)
+    x, res = sol.x, sol.residual
     if not free_c:
         x = np.concatenate([x, c_fixed])
     return x, res

@@ -37,7 +37,8 @@ from scipy.optimize import minimize
 
 from cpg_controller.controller import ControllerSettings, to_people
 
-from ..orbits.floquet import find_periodic_orbit, monodromy, newton_least_squares
+from ..orbits.floquet import find_periodic_orbit, monodromy
+from ..orbits.newton import damped_newton
 from ..orbits.loop_map import LoopMap
 
 
@@ -179,7 +180,9 @@ def turn_orbit(P: LoopMap, base: ControllerSettings, roll: float, rate: float, x
         return np.concatenate([Pz - z, c])
 
     eps = np.concatenate([P.default_eps(), np.full(m, 1e-5)])
-    x, res = newton_least_squares(F, x0, eps, tol=tol, max_iter=max_iter, backtracks=8)
+    sol = damped_newton(F, x0, eps, tol=tol, max_iter=max_iter, backtracks=8,
+                        keep_last_trial=True)
+    x, res = sol.x, sol.residual
     P.settings = settings(x)
     return x, res
 

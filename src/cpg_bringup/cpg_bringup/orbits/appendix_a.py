@@ -56,6 +56,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .newton import damped_newton
+
 G = 9.81
 #: Moment arm of the one c.p. point as a fraction of the span: the full vehicle's
 #: force-weighted spanwise c.p. on its 6 m/s trim orbit (docs/stability.md).
@@ -378,33 +380,12 @@ class AppendixOrbit:
 
 
 def _newton(F, y, eps, tol, max_iter, scale=None):
-    """Damped Newton with a forward-difference Jacobian on F(y) (least squares step).
-
-    scale(step) -> factor <= 1 caps a step. Returns (y, residual, iterations)."""
-    r = F(y)
-    res = float(np.max(np.abs(r)))
-    it = 0
-    while np.isfinite(res) and res >= tol and it < max_iter:
-        J = np.column_stack([(F(y + e) - r) / e[k] for k, e in enumerate(np.diag(eps))])
-        if not np.all(np.isfinite(J)):
-            break
-        step = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
-        if scale is not None:
-            step = step * scale(step)
-        lam, ok = 1.0, False
-        for _ in range(10):
-            yt = y + lam * step
-            rt = F(yt)
-            rest = float(np.max(np.abs(rt)))
-            if np.isfinite(rest) and rest < res:
-                ok = True
-                break
-            lam *= 0.5
-        it += 1
-        if not ok:
-            break
-        y, r, res = yt, rt, rest
-    return y, res, it
+    """`newton.damped_newton` as the Appendix A orbits take it: forward differences, ten
+    halvings at most, stop when none lowers the residual; scale(step) -> factor <= 1 caps
+    a step. Returns (y, residual, iterations)."""
+    r = damped_newton(F, y, eps, tol=tol, max_iter=max_iter, backtracks=10, rcond=1e-12,
+                      limit_step=scale)
+    return r.x, r.residual, r.iterations
 
 
 def _finish(p, x, res, it, tol, what):

@@ -17,6 +17,8 @@ from typing import Callable
 
 import numpy as np
 
+from .newton import damped_newton, fd_jacobian
+
 PoincareMap = Callable[[np.ndarray], np.ndarray]
 
 
@@ -24,27 +26,25 @@ PoincareMap = Callable[[np.ndarray], np.ndarray]
 class PeriodicOrbit:
     x: np.ndarray                 # fixed point of P
     residual: float               # |P(x) - x| (inf norm)
-    iterations: int
+    iterations: int               # Newton steps
     converged: bool
     message: str
 
 
 def monodromy(P: PoincareMap, x: np.ndarray, eps, central: bool = True,
               Px: np.ndarray | None = None) -> np.ndarray:
-    """Finite-difference Jacobian dP/dx at x, one column per state (eps scalar or per state)."""
+    """Finite-difference Jacobian dP/dx at x, one column per state (eps scalar or per state);
+    forward differences from Px = P(x) (computed if not given) when not central."""
     x = np.asarray(x, dtype=float)
+    if not central:
+        return fd_jacobian(P, x, P(x) if Px is None else Px, eps)
     n = x.size
     eps = np.broadcast_to(np.asarray(eps, dtype=float), (n,))
     M = np.empty((n, n))
-    if not central and Px is None:
-        Px = P(x)
     for j in range(n):
         dx = np.zeros(n)
         dx[j] = eps[j]
-        if central:
-            M[:, j] = (P(x + dx) - P(x - dx)) / (2.0 * eps[j])
-        else:
-            M[:, j] = (P(x + dx) - Px) / eps[j]
+        M[:, j] = (P(x + dx) - P(x - dx)) / (2.0 * eps[j])
     return M
 
 
@@ -58,72 +58,46 @@ def find_periodic_orbit(P: PoincareMap, x0: np.ndarray, eps, tol: float = 1e-9,
         eps: finite-difference steps for the Jacobian (scalar or per state).
         free: optional boolean mask of the states Newton may change (others are
             kept, e.g. a phase that is fixed by the section); default all.
-    The Newton step solves (M - I) dx = -(P(x) - x) by least squares, because an
-    autonomous system's monodromy has a multiplier 1 along the orbit, which makes
-    M - I singular; least squares takes the minimum-norm step.
+    `newton.damped_newton` on P(x) - x with the Jacobian M - I (M = dP/dx by forward
+    differences of P), solved by least squares because an autonomous system's monodromy
+    has a multiplier 1 along the orbit, which makes M - I singular; least squares takes
+    the minimum-norm step. Six halvings of the step at most, the last taken when none
+    lowers the residual.
     """
     x = np.asarray(x0, dtype=float).copy()
     for _ in range(settle):
         x = P(x)
-    mask = np.ones(x.size, bool) if free is None else np.asarray(free, bool)
-    residual = np.inf
-    for it in range(1, max_iter + 1):
-        Px = P(x)
-        r = Px - x
-        residual = float(np.max(np.abs(r)))
-        if not np.all(np.isfinite(r)):
-            return PeriodicOrbit(x, np.inf, it, False, 'the map left the finite states')
-        if residual < tol:
-            return PeriodicOrbit(x, residual, it, True, f'converged in {it} iterations')
-        M = monodromy(P, x, eps, central=False, Px=Px)
-        A = (M - np.eye(x.size))[:, mask]
-        dx = np.linalg.lstsq(A, -r, rcond=1e-10)[0]
-        # Damped step: accept the first that reduces the residual.
-        step = 1.0
-        for _ in range(6):
-            trial = x.copy()
-            trial[mask] += step * dx
-            r_trial = P(trial) - trial
-            if np.all(np.isfinite(r_trial)) and np.max(np.abs(r_trial)) < residual:
-                break
-            step *= 0.5
-        x = trial
-    Px = P(x)
-    residual = float(np.max(np.abs(Px - x)))
-    return PeriodicOrbit(x, residual, max_iter, residual < tol,
-                         f'not converged: residual {residual:.3g} after {max_iter} iterations')
+    n = x.size
+    mask = np.ones(n, bool) if free is None else np.asarray(free, bool)
+    seen = {}                         # the last point F mapped, and P there
 
+    def states(y):
+        full = x.copy()
+        full[mask] = y
+        return full
 
-def newton_least_squares(F: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, eps,
-                         tol: float = 1e-9, max_iter: int = 20, backtracks: int = 6):
-    """Damped Newton on F(x) = 0, any number of equations and unknowns: forward-difference
-    Jacobian (steps eps, scalar or per unknown), the least-squares (minimum-norm) step,
-    halved up to `backtracks` times until the largest |F| falls (else the last trial is
-    taken). Returns (x, largest |F(x)|), inf if F left the finite values."""
-    x = np.asarray(x0, dtype=float).copy()
-    eps = np.broadcast_to(np.asarray(eps, dtype=float), x.shape)
-    f = F(x)
-    for _ in range(max_iter):
-        if not np.all(np.isfinite(f)):
-            return x, np.inf
-        res = float(np.max(np.abs(f)))
-        if res < tol:
-            return x, res
-        J = np.empty((f.size, x.size))
-        for j in range(x.size):
-            dx = np.zeros(x.size)
-            dx[j] = eps[j]
-            J[:, j] = (F(x + dx) - f) / eps[j]
-        d = np.linalg.lstsq(J, -f, rcond=1e-10)[0]
-        step = 1.0
-        for _ in range(backtracks):
-            xt = x + step * d
-            ft = F(xt)
-            if np.all(np.isfinite(ft)) and np.max(np.abs(ft)) < res:
-                break
-            step *= 0.5
-        x, f = xt, ft
-    return x, float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
+    def F(y):
+        xs = states(y)
+        Px = P(xs)
+        seen.update(x=xs, Px=Px)
+        return Px - xs
+
+    def jacobian(y, _f):
+        xs = states(y)
+        Px = seen['Px'] if np.array_equal(seen.get('x'), xs) else None
+        return (monodromy(P, xs, eps, central=False, Px=Px) - np.eye(n))[:, mask]
+
+    r = damped_newton(F, x[mask], jacobian=jacobian, tol=tol, max_iter=max_iter,
+                      backtracks=6, rcond=1e-10, keep_last_trial=True)
+    xs = states(r.x)
+    if r.converged:
+        return PeriodicOrbit(xs, r.residual, r.iterations, True,
+                             f'converged in {r.iterations} iterations')
+    if r.reason == 'not finite':
+        return PeriodicOrbit(xs, np.inf, r.iterations, False, 'the map left the finite states')
+    return PeriodicOrbit(xs, r.residual, r.iterations, False,
+                         f'not converged ({r.reason}): residual {r.residual:.3g} after '
+                         f'{r.iterations} iterations')
 
 
 @dataclass(frozen=True)

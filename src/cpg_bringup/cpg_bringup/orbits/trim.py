@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import pathlib
@@ -45,8 +46,9 @@ from cpg_flight_sim.params import load_vehicle_config
 from cpg_flight_sim.simulator import euler_from_state
 
 from ..closed_loop import ClosedLoop, LoopOptions
-from .floquet import find_periodic_orbit, monodromy
+from .floquet import monodromy
 from .loop_map import ALTITUDE_M, LoopMap
+from .newton import damped_newton
 
 NOMINAL_CONTROL_PERIOD_S = 0.01
 CPG_STEPS_PER_TICK = 10
@@ -133,6 +135,13 @@ class OrbitResult:
     iterations: int = 0
 
 
+def _free_states(z: np.ndarray) -> np.ndarray:
+    """The phase condition: the indices of z that Newton moves, all but the leading flap
+    oscillator's CPG coordinate that moves fastest at z, which is held."""
+    fixed = 8 if abs(z[8]) < abs(z[9]) else 9
+    return np.array([j for j in range(z.size) if j != fixed])
+
+
 def shoot(settings: ControllerSettings, z0: np.ndarray, period0: float | None = None,
           tol: float = 1e-8, max_iter: int = 15) -> OrbitResult:
     """Periodic orbit by Newton shooting with the period as an unknown.
@@ -141,53 +150,37 @@ def shoot(settings: ControllerSettings, z0: np.ndarray, period0: float | None = 
     and the network's common frequency then differs slightly from f (measured: about
     1e-3 rad of flap phase per beat at 9 Hz), so a map over exactly 1/f has no fixed
     point. Unknowns: z (one CPG coordinate of the leading flap oscillator held, the
-    phase condition) and the period T'; equations P_T'(z) - z = 0.
+    phase condition) and the period T'; equations P_T'(z) - z = 0. `newton.damped_newton`
+    with forward differences, eight halvings at most, stopping when none lowers the
+    residual.
     """
     z = np.asarray(z0, float).copy()
     T = 1.0 / settings.frequency_hz if period0 is None else float(period0)
     n = z.size
-    # Phase condition: hold the flap oscillator's coordinate that moves fastest here.
-    fixed = 8 if abs(z[8]) < abs(z[9]) else 9
-    free = np.array([j for j in range(n) if j != fixed])
-    eps_z = BeatMap(settings).default_eps()
-    eps_T = 1e-6
+    free = _free_states(z)
+    eps = np.concatenate([BeatMap(settings).default_eps()[free], [1e-6]])   # T' [s]
 
-    def F(zz, TT):
-        P = BeatMap(settings, period_s=TT)
-        out = P(zz)
-        return out - zz, P
+    @functools.lru_cache(maxsize=4)
+    def beat_map(period):               # the map over `period`, kept for the z columns
+        return BeatMap(settings, period_s=period)
 
-    r, P = F(z, T)
-    res = float(np.max(np.abs(r)))
-    it = 0
-    while np.isfinite(res) and res >= tol and it < max_iter:
-        J = np.empty((n, n))
-        for k, j in enumerate(free):
-            dz = np.zeros(n)
-            dz[j] = eps_z[j]
-            J[:, k] = (P(z + dz) - (z + dz) - r) / eps_z[j]
-        J[:, n - 1] = (F(z, T + eps_T)[0] - r) / eps_T
-        if not np.all(np.isfinite(J)):
-            break
-        step = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
-        lam = 1.0
-        for _ in range(8):
-            zt = z.copy()
-            zt[free] += lam * step[:-1]
-            Tt = T + lam * step[-1]
-            rt, Pt = F(zt, Tt)
-            rest = float(np.max(np.abs(rt)))
-            if np.isfinite(rest) and rest < res:
-                break
-            lam *= 0.5
-        it += 1
-        if not (np.isfinite(rest) and rest < res):
-            break
-        z, T, r, P, res = zt, Tt, rt, Pt, rest
+    def unpack(y):
+        zz = z.copy()
+        zz[free] = y[:n - 1]
+        return zz, y[n - 1]
+
+    def F(y):
+        zz, TT = unpack(y)
+        return beat_map(TT)(zz) - zz
+
+    r = damped_newton(F, np.concatenate([z[free], [T]]), eps, tol=tol, max_iter=max_iter,
+                      backtracks=8, rcond=1e-12)
+    z, T = unpack(r.x)
+    it, res = r.iterations, r.residual
     if not np.isfinite(res):
         return OrbitResult(z, T, math.inf, False, {}, 'the map left the finite states', it)
-    means = P.means(z)
-    ok = res < tol
+    means = beat_map(T).means(z)
+    ok = r.converged
     msg = (f'converged in {it} Newton iterations' if ok else
            f'not converged: residual {res:.3g} after {it} iterations')
     return OrbitResult(z, T, res, ok, means, msg, it)
@@ -241,15 +234,19 @@ def solve_trim_joint(speed: float, base: ControllerSettings, frequency_hz: float
                      max_iter: int = 12, log=None):
     """Newton on every unknown at once: (z, T', f, Delta_0) for P_T'(z) = z, mean climb 0,
     mean horizontal speed V. Needs a start near the answer (a neighbouring trim).
+    `newton.damped_newton` with forward differences, the full step capped at 0.3 Hz and
+    5 deg (the map is only locally smooth), eight halvings at most, stopping when none
+    lowers the residual.
 
-    Returns (TrimPoint-like dict of the result, converged flag, message).
+    Returns a dict: z, period_s, frequency_hz, delta0_deg, residual (the equations' vector),
+    means (the beat's), iterations, converged, message.
     """
     z = np.asarray(z0, float).copy()
     n = z.size
-    fixed = 8 if abs(z[8]) < abs(z[9]) else 9
-    free = np.array([j for j in range(n) if j != fixed])
+    free = _free_states(z)
     eps_z = BeatMap(base).default_eps()
     eps = np.concatenate([eps_z[free], [1e-6, 1e-4, 1e-3]])   # T' [s], f [Hz], Delta_0 [deg]
+    means_at = {}                     # the beat means at each point F was evaluated
 
     def unpack(y):
         zz = z.copy()
@@ -259,50 +256,30 @@ def solve_trim_joint(speed: float, base: ControllerSettings, frequency_hz: float
     def F(y):
         zz, T, f, d0 = unpack(y)
         if not (np.isfinite(T) and T > 0 and 2.0 < f < 20.0):
-            return np.full(n + 2, np.nan), {}
+            return np.full(n + 2, np.nan)
         P = BeatMap(trim_settings(base, f, d0), period_s=T)
         out = P(zz)
         if not P.last:
-            return np.full(n + 2, np.nan), {}
-        return (np.concatenate([out - zz, [P.last['climb_m_s'], P.last['speed_m_s'] - speed]]),
-                dict(P.last))
+            return np.full(n + 2, np.nan)
+        means_at[y.tobytes()] = dict(P.last)
+        return np.concatenate([out - zz, [P.last['climb_m_s'], P.last['speed_m_s'] - speed]])
 
-    y = np.concatenate([z[free], [period0, frequency_hz, delta0_deg]])
-    r, means = F(y)
-    res = float(np.max(np.abs(r)))
-    it = 0
-    while np.isfinite(res) and res >= tol and it < max_iter:
-        J = np.empty((n + 2, n + 2))
-        for k in range(n + 2):
-            dy = np.zeros(n + 2)
-            dy[k] = eps[k]
-            J[:, k] = (F(y + dy)[0] - r) / eps[k]
-        if not np.all(np.isfinite(J)):
-            break
-        step = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
-        # Keep the parameter change moderate (the map is only locally smooth).
-        scale = min(1.0, 0.3 / max(abs(step[n]), 1e-12), 5.0 / max(abs(step[n + 1]), 1e-12))
-        step *= scale
-        lam = 1.0
-        for _ in range(8):
-            yt = y + lam * step
-            rt, mt = F(yt)
-            rest = float(np.max(np.abs(rt)))
-            if np.isfinite(rest) and rest < res:
-                break
-            lam *= 0.5
-        it += 1
-        if not (np.isfinite(rest) and rest < res):
-            break
-        y, r, means, res = yt, rt, mt, rest
-        if log:
-            _, T, f, d0 = unpack(y)
-            log(f'  V {speed:.2f}: joint Newton {it}: f {f:.4f} Hz Delta_0 {d0:.3f} deg '
-                f'residual {res:.2e} (step {lam:g})')
-    zz, T, f, d0 = unpack(y)
-    ok = bool(np.isfinite(res) and res < tol)
+    def limit(step):
+        return min(1.0, 0.3 / max(abs(step[n]), 1e-12), 5.0 / max(abs(step[n + 1]), 1e-12))
+
+    def report(it, y, res, lam):
+        _, _, f, d0 = unpack(y)
+        log(f'  V {speed:.2f}: joint Newton {it}: f {f:.4f} Hz Delta_0 {d0:.3f} deg '
+            f'residual {res:.2e} (step {lam:g})')
+
+    y0 = np.concatenate([z[free], [period0, frequency_hz, delta0_deg]])
+    sol = damped_newton(F, y0, eps, tol=tol, max_iter=max_iter, backtracks=8, rcond=1e-12,
+                        limit_step=limit, callback=report if log else None)
+    zz, T, f, d0 = unpack(sol.x)
+    it, res, ok = sol.iterations, sol.residual, sol.converged
     return dict(z=zz, period_s=float(T), frequency_hz=float(f), delta0_deg=float(d0),
-                residual=r, means=means, iterations=it, converged=ok,
+                residual=sol.f, means=means_at.get(sol.x.tobytes(), {}), iterations=it,
+                converged=ok,
                 message=(f'converged in {it} joint Newton iterations' if ok else
                          f'not converged: residual {res:.3g} after {it} joint iterations'))
 
