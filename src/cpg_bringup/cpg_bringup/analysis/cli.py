@@ -324,7 +324,7 @@ def _slow_source(args):
         bias_step_deg=args.bias_step_deg, ramp_s=args.ramp_s, inputs=args.inputs,
         kinds=args.kinds)
     scenario = pr.slow_dynamics_scenario(schedules, duration)
-    log, wall = pr.fly(scenario, cdir)
+    log, wall = pr.fly_scenario_mapping(scenario, cdir)
     if args.save_npz is not None:
         args.save_npz.parent.mkdir(parents=True, exist_ok=True)
         log.save_npz(args.save_npz)

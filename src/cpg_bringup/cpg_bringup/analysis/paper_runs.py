@@ -57,7 +57,7 @@ def config_hash(config_dir) -> str:
     return h.hexdigest()[:16]
 
 
-def fly(scenario_mapping: dict, config_dir, quiet: bool = False):
+def fly_scenario_mapping(scenario_mapping: dict, config_dir, quiet: bool = False):
     """Fly a scenario mapping in-process from the config files: (FlightLog, wall seconds).
 
     quiet: no progress bar (sweep workers).
@@ -440,7 +440,7 @@ def bias_point(point: dict) -> dict:
     """
     from . import metrics
     sc, t_change = bias_point_scenario(point)
-    log, wall = fly(sc, point['config_dir'], quiet=True)
+    log, wall = fly_scenario_mapping(sc, point['config_dir'], quiet=True)
     nf = metrics.nonfinite(log)
     if not nf.get('finite', True):
         raise FloatingPointError(f'the flight went non-finite: {nf}')

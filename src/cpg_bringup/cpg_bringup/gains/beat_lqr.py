@@ -84,10 +84,11 @@ def _channels(c) -> np.ndarray:
     return out
 
 
-class BeatMap:
+class CorrectionBeatMap:
     """F(z, c_prev, c): one wingbeat of the closed loop from the section state z (LoopMap
     coordinates), the corrections ramping from c_prev to c through the controller's own
-    per-beat law (the section at the map's first tick)."""
+    per-beat law (the section at the map's first tick). (Not orbits.trim.TrimBeatMap, the
+    trims' map at any frequency.)"""
 
     def __init__(self, settings: ControllerSettings, vehicle=None):
         self.map = LoopMap(settings.replace(beat_feedback=True), vehicle=vehicle)
@@ -144,7 +145,7 @@ def start_settings(overrides: dict | None = None) -> ControllerSettings:
     return ControllerSettings.from_mapping(overrides or {}, base=base)
 
 
-def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
+def lqr_gain(F: CorrectionBeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
              q_body=(1, 1, 1, 10, 10, .1, .1, .1), q_cpg: float = 1e-3, q_input: float = 1.0,
              discount: float = 1.02, A: np.ndarray | None = None):
     """The per-beat LQR at the orbit (z*, c*) of F: (K_body (inputs x (8 + inputs)),
@@ -178,7 +179,7 @@ def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
             _sorted_abs(Aa - Ba @ K), _sorted_abs(Aa - Ba @ K_body_full))
 
 
-def section_phase(F: BeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
+def section_phase(F: CorrectionBeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
     """The section's phase estimate (controller doc): the flap phase at z* plus the mean
     deviation of the oscillators' relative phases from the commanded potentials."""
     F(zs, cs, cs)
@@ -220,7 +221,7 @@ def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, 
                              beat_rate_limit=math.radians(rate_limit_deg))
     if not keep_laws:
         settings = settings.replace(**PER_TICK_LAWS)
-    F = BeatMap(settings)
+    F = CorrectionBeatMap(settings)
     zero = np.zeros(BEAT_INPUTS)
     orbit = find_periodic_orbit(lambda x: F(x, zero, zero), z, F.map.default_eps(), tol=1e-8,
                                 max_iter=20)
@@ -252,7 +253,7 @@ def flap_phase(z: np.ndarray) -> float:
     return math.atan2(z[BEAT_STATES + 1], z[BEAT_STATES])
 
 
-def banked_orbit(F: BeatMap, x: np.ndarray, roll: float | None, rate: float | None,
+def banked_orbit(F: CorrectionBeatMap, x: np.ndarray, roll: float | None, rate: float | None,
                  iters: int = 8, tol: float = 1e-7, phase: float | None = None):
     """Newton on x = (z, c) for F(z, c, c) = z with the roll at the section and the mean
     heading rate over the beat as given [rad, rad/s] (None: c held, z alone); least
@@ -305,7 +306,7 @@ def turn_path(d: Design, roll: float, rate: float, steps: int = 10, r: float = 1
               log=print, phase: float | None = None) -> list:
     """Banked constant-offset orbits from the straight design's to (roll, rate), in `steps`
     equal steps, each with its LQR gain (for gain scheduling along the path)."""
-    F = BeatMap(d.settings)
+    F = CorrectionBeatMap(d.settings)
     n = F.size
     x = np.concatenate([d.z_star, np.zeros(BEAT_INPUTS)])
     out = []

@@ -7,10 +7,10 @@ averages are the setpoint, with the right flap at the section phase at the secti
 
     z = F(z, c, c),  mean |v| = V,  altitude rate = h,  heading rate = r,  phase(z) = phi_s
 
-(`BeatMap`, the closed loop over one beat with the controller's own per-beat law). Five
-inputs for three targets leave two free: the lateral channels are chosen of least norm
-(a penalty eps * |c_lateral| beside the equations, Gauss-Newton), which makes the solution
-unique and the table smooth. Each orbit then gets its LQR gain (`beat_lqr.lqr_gain`,
+(`CorrectionBeatMap`, the closed loop over one beat with the controller's own per-beat
+law). Five inputs for three targets leave two free: the lateral channels are chosen of
+least norm (a penalty eps * |c_lateral| beside the equations, Gauss-Newton), which makes
+the solution unique and the table smooth. Each orbit then gets its LQR gain (`beat_lqr.lqr_gain`,
 five inputs) and its body-feedback multipliers; a point is valid when the orbit is found
 (residual < 2e-3), every |mu| < 1 and the corrections stay inside the controller's
 limits. Along each (V, h), turn rates are reached by continuation from the straight
@@ -41,7 +41,7 @@ from cpg_flight_sim.simulator import euler_from_state
 
 from ..command_line import workspace_root
 from ..orbits.loop_map import ALTITUDE_M
-from .beat_lqr import BeatMap, flap_phase, lqr_gain
+from .beat_lqr import CorrectionBeatMap, flap_phase, lqr_gain
 
 # The table is data of the workspace's config/ (committed), written there.
 DEFAULT_OUT = workspace_root() / 'config' / 'envelope.npz'
@@ -81,9 +81,9 @@ def design_settings() -> ControllerSettings:
     return ControllerSettings.from_mapping(DESIGN, base=_file_settings())
 
 
-class EnvelopeMap(BeatMap):
-    """BeatMap that also measures the beat's averages: mean |v| over its control ticks,
-    altitude rate, heading rate (NED, right turn positive)."""
+class EnvelopeMap(CorrectionBeatMap):
+    """CorrectionBeatMap that also measures the beat's averages: mean |v| over its control
+    ticks, altitude rate, heading rate (NED, right turn positive)."""
 
     def __call__(self, z, c_prev, c) -> np.ndarray:
         try:

@@ -1,8 +1,9 @@
 """Fly the main job's loop in one process with overrides, and measure the paper's targets.
 
 Shared by the gain searches (glide_search, turn_search) and the paper-flight test:
-`fly(scenario_data, overrides)` builds the loop from `config/` with `loop_config` (controller settings over flight_controller.yaml, the vehicle,
-the CPG network), with the controller settings `overrides` applied on top of the
+`fly_with_overrides(scenario_data, overrides)` builds the loop from `config/` with
+`loop_config` (controller settings over flight_controller.yaml, the vehicle, the CPG
+network), with the controller settings `overrides` applied on top of the
 file; `metrics(log)` returns the figures an independent checker reads from the
 recorded flight (windows as in the paper's Section III).
 """
@@ -32,8 +33,8 @@ def build_loop(scenario_data: dict, overrides: dict | None = None, cfg=None):
                  options=LoopOptions(record_joints=False))
 
 
-def fly(scenario_data: dict, overrides: dict | None = None, duration_s: float | None = None,
-        cfg=None):
+def fly_with_overrides(scenario_data: dict, overrides: dict | None = None,
+                       duration_s: float | None = None, cfg=None):
     """FlightLog of the scenario (duration_s: shorter runs for searches)."""
     loop = build_loop(scenario_data, overrides, cfg)
     return loop.run(duration_s if duration_s is not None else loop.scenario.duration_s)

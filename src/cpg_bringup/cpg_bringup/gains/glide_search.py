@@ -22,7 +22,7 @@ import warnings
 
 import numpy as np
 
-from .flight_metrics import fly
+from .flight_metrics import fly_with_overrides
 
 GLIDE = dict(speed=4.5, aoa_deg=30.0, gamma_deg=-50.0, lam=30.0, f_hz=0.5, amp_ll_deg=45.0,
              kp=1.0, kd=0.1, bias_ll_deg=16.0, bias_pitch_deg=-10.0, theta_ref_deg=-20.0)
@@ -76,7 +76,7 @@ def search_glide(grid: dict, duration=1.5, log=print):
     for values in itertools.product(*grid.values()):
         g = dict(GLIDE, **dict(zip(grid, values)))
         try:
-            flight = fly(glide_scenario(g, duration), {}, duration_s=duration)
+            flight = fly_with_overrides(glide_scenario(g, duration), {}, duration_s=duration)
         except FloatingPointError as error:
             log(f'{dict(zip(grid, values))}: CPG refused ({str(error)[:40]})')
             continue
@@ -94,7 +94,8 @@ def search_transition(grid: dict, duration=8.0, log=print):
     for values in itertools.product(*grid.values()):
         tr = dict(TRANSITION, **dict(zip(grid, values)))
         try:
-            flight = fly(glide_scenario(GLIDE, duration, tr), {}, duration_s=duration)
+            flight = fly_with_overrides(glide_scenario(GLIDE, duration, tr), {},
+                                        duration_s=duration)
         except FloatingPointError:
             log(f'{dict(zip(grid, values))}: CPG refused')
             continue

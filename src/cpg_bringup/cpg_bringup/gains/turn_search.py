@@ -40,7 +40,7 @@ from ..orbits.floquet import find_periodic_orbit
 from ..orbits.loop_map import LoopMap
 from .floquet_design import (SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate,
                              continuation, radius, turn_orbit)
-from .flight_metrics import fly, fmt, load_scenario_data, metrics, trace
+from .flight_metrics import fly_with_overrides, fmt, load_scenario_data, metrics, trace
 
 
 def straight_base(**changes) -> ControllerSettings:
@@ -215,7 +215,7 @@ def bank_variant(changes: dict, data=None) -> dict:
 
 
 def bank_line(changes: dict) -> str:
-    m = metrics(fly(bank_variant(changes)))
+    m = metrics(fly_with_overrides(bank_variant(changes)))
     ok = (m['t_end'] >= 29.99 and m['finite'] and m['min_alt'] > 0.0
           and m.get('end_roll_max_abs_last_s', 99.0) < 10.0
           and abs(m.get('end_yaw_rate_mean_last_s', 99.0)) < 10.0)
@@ -275,7 +275,7 @@ def main(argv=None):
             print(bank_line({k: float(x) for k, x in (p.split('=', 1) for p in v.split(','))}),
                   flush=True)
     else:
-        log = fly(load_scenario_data())
+        log = fly_with_overrides(load_scenario_data())
         if a.trace > 0:
             print(trace(log, a.trace))
         print(fmt(metrics(log)))

@@ -67,8 +67,10 @@ def beat_timing(frequency_hz: float) -> tuple[int, float, float]:
     return ticks, control, control / CPG_STEPS_PER_TICK
 
 
-class BeatMap(LoopMap):
-    """The one-wingbeat Poincare map at any frequency (LoopMap's state z).
+class TrimBeatMap(LoopMap):
+    """The one-wingbeat Poincare map at any frequency (LoopMap's state z), the period a
+    parameter (`period_s`): the map of the trims and of their Floquet multipliers.
+    (Not gains.beat_lqr.CorrectionBeatMap, whose inputs are the per-beat corrections.)
 
     After each call, `last` holds the beat's means: climb rate [m/s, up],
     horizontal speed [m/s], body pitch [rad], body u and w [m/s].
@@ -158,11 +160,11 @@ def shoot(settings: ControllerSettings, z0: np.ndarray, period0: float | None = 
     T = 1.0 / settings.frequency_hz if period0 is None else float(period0)
     n = z.size
     free = _free_states(z)
-    eps = np.concatenate([BeatMap(settings).default_eps()[free], [1e-6]])   # T' [s]
+    eps = np.concatenate([TrimBeatMap(settings).default_eps()[free], [1e-6]])   # T' [s]
 
     @functools.lru_cache(maxsize=4)
     def beat_map(period):               # the map over `period`, kept for the z columns
-        return BeatMap(settings, period_s=period)
+        return TrimBeatMap(settings, period_s=period)
 
     def unpack(y):
         zz = z.copy()
@@ -190,7 +192,7 @@ def periodic_orbit(settings: ControllerSettings, z0: np.ndarray | None = None,
                    period0: float | None = None, settle: int = 40, tol: float = 1e-8,
                    max_iter: int = 15) -> OrbitResult:
     """The orbit for settings (frequency and Delta_0 included): settle, then shoot."""
-    P = BeatMap(settings)
+    P = TrimBeatMap(settings)
     z = P.initial_guess(5.0) if z0 is None else np.asarray(z0, float)
     for _ in range(settle):
         z_next = P(z)
@@ -244,7 +246,7 @@ def solve_trim_joint(speed: float, base: ControllerSettings, frequency_hz: float
     z = np.asarray(z0, float).copy()
     n = z.size
     free = _free_states(z)
-    eps_z = BeatMap(base).default_eps()
+    eps_z = TrimBeatMap(base).default_eps()
     eps = np.concatenate([eps_z[free], [1e-6, 1e-4, 1e-3]])   # T' [s], f [Hz], Delta_0 [deg]
     means_at = {}                     # the beat means at each point F was evaluated
 
@@ -257,7 +259,7 @@ def solve_trim_joint(speed: float, base: ControllerSettings, frequency_hz: float
         zz, T, f, d0 = unpack(y)
         if not (np.isfinite(T) and T > 0 and 2.0 < f < 20.0):
             return np.full(n + 2, np.nan)
-        P = BeatMap(trim_settings(base, f, d0), period_s=T)
+        P = TrimBeatMap(trim_settings(base, f, d0), period_s=T)
         out = P(zz)
         if not P.last:
             return np.full(n + 2, np.nan)
@@ -286,7 +288,7 @@ def solve_trim_joint(speed: float, base: ControllerSettings, frequency_hz: float
 
 def floquet_radius(point: TrimPoint, base: ControllerSettings) -> tuple[float, np.ndarray]:
     """Largest |mu| without the trivial (CPG phase) multiplier at the trimmed orbit."""
-    P = BeatMap(trim_settings(base, point.frequency_hz, point.delta0_deg),
+    P = TrimBeatMap(trim_settings(base, point.frequency_hz, point.delta0_deg),
                 period_s=point.period_s)
     z = np.asarray(point.z, float)
     M = monodromy(P, z, P.default_eps(), central=True)

@@ -40,7 +40,7 @@ import time
 import numpy as np
 from cpg_controller.controller import ControllerSettings
 
-from ..orbits.trim import BeatMap, default_settings, shoot, trim_settings, trim_table
+from ..orbits.trim import TrimBeatMap, default_settings, shoot, trim_settings, trim_table
 from ..orbits import appendix_a
 from ..orbits.appendix_a import AppendixAParams
 from ..orbits.floquet import monodromy
@@ -58,7 +58,7 @@ def analyse_orbit(settings: ControllerSettings, z: np.ndarray, period: float,
                   check_beats: int = 10, size: float = 1e-3) -> dict:
     """Multipliers at the orbit (z, period) and the perturbation check."""
     def P_of(T):
-        return BeatMap(settings, period_s=T)
+        return TrimBeatMap(settings, period_s=T)
     P = P_of(period)
     eps = P.default_eps()
     M = monodromy(P, z, eps, central=True)
@@ -213,7 +213,7 @@ def operating_points(args, base: ControllerSettings, log):
 
 def orbit_for(settings, z0, T0, log, settle: int = 60):
     """Shoot the orbit; from the trim's orbit when known, else after settling."""
-    P = BeatMap(settings)
+    P = TrimBeatMap(settings)
     if z0 is None:
         z = P.initial_guess(5.0)
         for _ in range(settle):

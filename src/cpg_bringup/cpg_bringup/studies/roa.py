@@ -83,7 +83,7 @@ def straight_orbit(P, settle: int = 150) -> np.ndarray:
     return z
 
 
-def fly(P, z0, beats: int):
+def fly_beats(P, z0, beats: int):
     """Fly `beats` wingbeats from section state z0 without reloading between beats.
 
     Returns (means (b, 8) beat-averaged body states over the ticks of each beat,
@@ -112,7 +112,7 @@ def fly(P, z0, beats: int):
 def reference_means(P, z_orbit, beats: int = 20, skip: int = 10) -> np.ndarray:
     """The orbit's beat-averaged body state: beats skip..beats of a flight from z_orbit
     (the first beats carry the transient of the controller's filters starting empty)."""
-    means, _, event = fly(P, z_orbit, beats)
+    means, _, event = fly_beats(P, z_orbit, beats)
     if event:
         raise RuntimeError(f'the orbit itself ended: {event}')
     return means[skip:].mean(axis=0)
@@ -127,7 +127,7 @@ def evaluate(point: dict) -> dict:
     P = make_map(point.get('params_file'))
     z0 = np.asarray(point['z0'], float)
     ref = np.asarray(point['ref_means'], float)
-    means, _, event = fly(P, z0, int(point['beats']))
+    means, _, event = fly_beats(P, z0, int(point['beats']))
     d = distance(means, ref) if len(means) else np.zeros(0)
     if event:
         status = 'diverged'

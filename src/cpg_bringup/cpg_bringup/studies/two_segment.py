@@ -186,7 +186,7 @@ def design_lateral(settings, fold_amp_deg, fold_offset_deg, maxfev=40, log=print
     return best, r, r0
 
 
-def fly(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0, roll0_deg=10.0):
+def fly_jointed_wing(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0, roll0_deg=10.0):
     """The 30-s in-process flight of the jointed wing: vehicle.yaml's initial state with
     `roll0_deg` of roll (a lateral kick: straight flight alone stays exactly symmetric),
     flapping from t = 0. Returns (FlightLog, summary dict)."""
@@ -355,7 +355,7 @@ def main(argv=None):
               flush=True)
         if kick == 5.0:
             log = lg
-    _, summary = fly(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration, 0.0)
+    _, summary = fly_jointed_wing(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration, 0.0)
     report['flight_from_launch'] = summary
     print('flight from the vehicle.yaml launch state:', _fmt(summary), flush=True)
     log.save_npz(str(out / 'two_segment_flight.npz'))
