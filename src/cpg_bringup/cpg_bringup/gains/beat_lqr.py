@@ -98,18 +98,32 @@ class CorrectionBeatMap:
     def settings(self) -> ControllerSettings:
         return self.map.settings
 
-    def __call__(self, z, c_prev, c) -> np.ndarray:
+    def load_section(self, z, c_prev, c) -> None:
+        """The loop at the section state z, its controller given c as this beat's target
+        after c_prev (the offsets in force at the section: those of c_prev)."""
         P = self.map
-        loop = P.loop
 
         def controller(target):
-            ctl = _Injected(P.settings, loop.options.control_period_s, target)
+            ctl = _Injected(P.settings, P.loop.options.control_period_s, target)
             ctl.state.beat_target = _channels(c_prev)
             # The phase estimate on the section at the first tick.
             ctl.state.cpg_phase = P.settings.beat_section_phase
             return ctl
-        # Offsets in force at the section: those of the last beat's corrections, c_prev.
         P._load(z, controller=controller(c), primer=controller(c_prev))
+
+    def input_jacobians(self, z, c, h: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+        """(dF/dc_prev, dF/dc) at (z, c, c) by central differences of step h."""
+        m = np.size(c)
+        b_prev = np.column_stack([(self(z, c + d, c) - self(z, c - d, c)) / (2 * h)
+                                  for d in np.eye(m) * h])
+        b_now = np.column_stack([(self(z, c, c + d) - self(z, c, c - d)) / (2 * h)
+                                 for d in np.eye(m) * h])
+        return b_prev, b_now
+
+    def __call__(self, z, c_prev, c) -> np.ndarray:
+        P = self.map
+        loop = P.loop
+        self.load_section(z, c_prev, c)
         for _ in range(P.ticks):
             loop.step_tick()
             if loop.event is not None:
@@ -156,11 +170,7 @@ def lqr_gain(F: CorrectionBeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10
     eps = F.map.default_eps()
     if A is None:
         A = monodromy(lambda x: F(x, cs, cs), zs, eps)
-    e = 1e-4
-    b_prev = np.column_stack([(F(zs, cs + d, cs) - F(zs, cs - d, cs)) / (2 * e)
-                              for d in np.eye(m) * e])
-    b_now = np.column_stack([(F(zs, cs, cs + d) - F(zs, cs, cs - d)) / (2 * e)
-                             for d in np.eye(m) * e])
+    b_prev, b_now = F.input_jacobians(zs, cs)
     n = zs.size
     Aa = np.block([[A, b_prev], [np.zeros((m, n + m))]])
     Ba = np.vstack([b_now, np.eye(m)])

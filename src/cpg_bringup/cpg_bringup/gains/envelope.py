@@ -41,6 +41,7 @@ from cpg_flight_sim.simulator import euler_from_state
 
 from ..command_line import workspace_root
 from ..orbits.loop_map import ALTITUDE_M
+from ..orbits.newton import fd_jacobian
 from .beat_lqr import CorrectionBeatMap, flap_phase, lqr_gain
 
 # The table is data of the workspace's config/ (committed), written there.
@@ -95,14 +96,7 @@ class EnvelopeMap(CorrectionBeatMap):
     def _beat(self, z, c_prev, c) -> np.ndarray:
         P = self.map
         loop = P.loop
-        from .beat_lqr import _Injected, _channels
-
-        def controller(target):
-            ctl = _Injected(P.settings, loop.options.control_period_s, target)
-            ctl.state.beat_target = _channels(c_prev)
-            ctl.state.cpg_phase = P.settings.beat_section_phase
-            return ctl
-        P._load(z, controller=controller(c), primer=controller(c_prev))
+        self.load_section(z, c_prev, c)
         speed = 0.0
         for _ in range(P.ticks):
             speed += float(np.linalg.norm(loop.sim.state[3:6]))
@@ -126,14 +120,7 @@ def _orbit_samples(F: EnvelopeMap, z, c, ticks_each_side: int = 1):
     """y*(phase) around the section (see EnvelopeMap.samples), phases relative to it."""
     P = F.map
     loop = P.loop
-    from .beat_lqr import _Injected, _channels
-
-    def ctl():
-        k = _Injected(P.settings, loop.options.control_period_s, c)
-        k.state.beat_target = _channels(c)
-        k.state.cpg_phase = P.settings.beat_section_phase
-        return k
-    P._load(z, controller=ctl(), primer=ctl())
+    F.load_section(z, c, c)
     ys, phases = [], []
     unwrapped, at_section = 0.0, None
     for k in range(P.ticks + ticks_each_side):
@@ -203,11 +190,7 @@ def solve_orbit(F: EnvelopeMap, x0: np.ndarray, target, iters: int = 15,
             return x, math.inf
         if np.max(np.abs(f)) < tol:
             break
-        J = np.empty((f.size, x.size))
-        for j in range(x.size):
-            dx = np.zeros(x.size)
-            dx[j] = eps[j]
-            J[:, j] = (resid(x + dx) - f) / eps[j]
+        J = fd_jacobian(resid, x, f, eps)
         # Levenberg-Marquardt: the damping mu grows until the step lowers the merit.
         m0 = merit(f, x)
         for _ in range(10):
@@ -250,11 +233,7 @@ def linear_section_model(F: EnvelopeMap, z, c):
     e[BEAT_STATES + 1] = z[BEAT_STATES] / rho2
     v = v / (e @ v)
     Pi = np.eye(n) - np.outer(v, e)
-    h = 1e-4
-    b_prev = np.column_stack([(F(z, c + d, c) - F(z, c - d, c)) / (2 * h)
-                              for d in np.eye(m) * h])
-    b_now = np.column_stack([(F(z, c, c + d) - F(z, c, c - d)) / (2 * h)
-                             for d in np.eye(m) * h])
+    b_prev, b_now = F.input_jacobians(z, c)
     Aa = np.block([[Pi @ A, Pi @ b_prev], [np.zeros((m, n + m))]])
     Ba = np.vstack([Pi @ b_now, np.eye(m)])
     return Aa, Ba

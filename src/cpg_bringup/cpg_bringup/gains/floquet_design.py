@@ -37,18 +37,16 @@ from scipy.optimize import minimize
 
 from cpg_controller.controller import ControllerSettings, to_people
 
-from ..orbits.floquet import find_periodic_orbit, monodromy
+from ..orbits.floquet import find_periodic_orbit, monodromy, radius_without_trivial
 from ..orbits.newton import damped_newton
 from ..orbits.loop_map import LoopMap
 
 
 def orbit(P: LoopMap, z0: np.ndarray, settle: int = 40, newton: bool = True):
     """Fixed point of P near z0: `settle` beats, then Newton shooting. None if lost."""
-    z = np.asarray(z0, float)
-    for _ in range(settle):
-        z = P(z)
-        if not np.all(np.isfinite(z)):
-            return None
+    z = P.settle(np.asarray(z0, float), beats=settle)
+    if not np.all(np.isfinite(z)):
+        return None
     if newton:
         o = find_periodic_orbit(P, z, P.default_eps(), tol=1e-8, max_iter=8)
         if not np.all(np.isfinite(o.x)):
@@ -63,9 +61,7 @@ def radius(P: LoopMap, z: np.ndarray) -> tuple[float, np.ndarray]:
     mu = np.linalg.eigvals(M)
     if not np.all(np.isfinite(mu)):
         return 10.0, mu
-    k = int(np.argmin(np.abs(mu - 1.0)))
-    rest = np.delete(mu, k)
-    return float(np.max(np.abs(rest))), mu[np.argsort(-np.abs(mu))]
+    return radius_without_trivial(mu), mu[np.argsort(-np.abs(mu))]
 
 
 def describe(z: np.ndarray) -> str:
@@ -98,13 +94,19 @@ def design(base: ControllerSettings, names: tuple, x0, z0=None, maxfev: int = 15
             memo['z'] = z
         return r
 
+    best, r, r0 = _nelder_mead(cost, base, names, x0, maxfev, log, t0)
+    return best, r, memo['z'], r0
+
+
+def _nelder_mead(cost, base: ControllerSettings, names: tuple, x0, maxfev: int, log, t0):
+    """Nelder-Mead of cost over `names` from x0: (best settings, its cost, the cost at x0)."""
     r0 = cost(np.asarray(x0, float))
     log(f'start {_gains(names, x0)}: radius {r0:.4f} ({time.time() - t0:.1f} s)')
     res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
                    options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
     best = base.replace(**dict(zip(names, map(float, res.x))))
     log(f'best {_gains(names, res.x)}: radius {res.fun:.4f}')
-    return best, float(res.fun), memo['z'], r0
+    return best, float(res.fun), r0
 
 
 def _gains(names, values) -> str:
@@ -236,13 +238,8 @@ def design_turn(base: ControllerSettings, names: tuple, x0, xt0: np.ndarray, rol
                 f'{_gains(names, g)} radius {r:.4f}')
         return r
 
-    r0 = cost(np.asarray(x0, float))
-    log(f'start {_gains(names, x0)}: radius {r0:.4f}')
-    res = minimize(cost, np.asarray(x0, float), method='Nelder-Mead',
-                   options=dict(maxfev=maxfev, xatol=1e-4, fatol=1e-4))
-    best = base.replace(**dict(zip(names, map(float, res.x))))
-    log(f'best {_gains(names, res.x)}: radius {res.fun:.4f}')
-    return best, res.fun, memo['x']
+    best, r, _ = _nelder_mead(cost, base, names, x0, maxfev, log, t0)
+    return best, r, memo['x']
 
 
 SLOW_TRIM = dict(frequency_hz=1 / 0.11, delta0_deg=-195.0, k_theta=-3.0, k_q=-0.1,

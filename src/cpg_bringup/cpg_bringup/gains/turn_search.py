@@ -91,14 +91,20 @@ def set_map_period(P: LoopMap, frequency_hz: float, max_beats: int = 4) -> int:
     raise ValueError(f'{frequency_hz} Hz: no whole number of ticks in {max_beats} beats')
 
 
+def _from_the_40_deg_orbit(also=None):
+    """(map, base settings, section state, the turn's settings with `also`) at the end of
+    the continuation path (the 40-deg orbit)."""
+    P, base, path = turn_path(log=lambda s: None)
+    x = path[-1][1]
+    fixed = dict(dict(roll_ref=float(x[-2]), asym_delta=float(x[-1])), **(also or {}))
+    return P, base, x[:P.size], fixed
+
+
 def sweep(name: str, values, beats=60, log=print, also=None):
     """From the 40-deg orbit of the path, move setting `name` (people's units) through
     `values` in order, settling at each. also: further settings changes (fields, SI)
     applied from the first value on (e.g. a larger lead_lag_diff_limit)."""
-    P, base, path = turn_path(log=lambda s: None)
-    x = path[-1][1]
-    z = x[:P.size]
-    fixed = dict(dict(roll_ref=float(x[-2]), asym_delta=float(x[-1])), **(also or {}))
+    P, base, z, fixed = _from_the_40_deg_orbit(also)
     log(f'40-deg orbit: roll_ref {math.degrees(fixed["roll_ref"]):.2f} deg, asym_delta '
         f'{math.degrees(fixed["asym_delta"]):.2f} deg')
     for v in values:
@@ -137,10 +143,7 @@ def _orbit_line(P: LoopMap, z: np.ndarray) -> str:
 
 def orbits(name: str, values, settle_beats=0, also=None, log=print):
     """From the 40-deg orbit, the fixed point of the map (Newton) at each value of `name`."""
-    P, base, path = turn_path(log=lambda s: None)
-    x = path[-1][1]
-    z = x[:P.size]
-    fixed = dict(dict(roll_ref=float(x[-2]), asym_delta=float(x[-1])), **(also or {}))
+    P, base, z, fixed = _from_the_40_deg_orbit(also)
     for v in values:
         key, val = _value(name, v)
         P.settings = base.replace(**dict(fixed, **{key: val}))

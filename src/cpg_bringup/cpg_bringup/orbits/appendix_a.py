@@ -56,6 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .floquet import floquet
 from .newton import damped_newton
 
 G = 9.81
@@ -325,11 +326,8 @@ EPS = np.array([1e-6, 1e-7, 1e-6, 1e-7])   # finite-difference steps of (V, alph
 def multipliers(p: AppendixAParams, x: np.ndarray):
     """Floquet multipliers of the orbit through x (central differences of the period
     map): (mu sorted by modulus, largest first, eigenvectors as columns)."""
-    from .floquet import monodromy
-    M = monodromy(_safe_map(p), np.asarray(x, float), EPS, central=True)
-    mu, vec = np.linalg.eig(M)
-    order = np.argsort(-np.abs(mu))
-    return mu[order], vec[:, order]
+    r = floquet(_safe_map(p), np.asarray(x, float), EPS)
+    return r.multipliers, r.vectors
 
 
 def liouville_product(p: AppendixAParams, x: np.ndarray, samples: int = 400) -> float:

@@ -111,13 +111,19 @@ class FloquetResult:
         return float(np.abs(self.multipliers[0]))
 
     def radius_excluding_trivial(self, tol: float = 0.02) -> float:
-        """Largest |mu| once the one multiplier closest to 1 (the phase shift) is dropped."""
+        """Largest |mu| once the one multiplier closest to 1 (the phase shift) is dropped,
+        if it lies within tol of 1 (else the spectral radius)."""
         mu = self.multipliers
-        trivial = int(np.argmin(np.abs(mu - 1.0)))
-        if abs(mu[trivial] - 1.0) > tol:
+        if np.min(np.abs(mu - 1.0)) > tol:
             return self.spectral_radius
-        rest = np.delete(mu, trivial)
-        return float(np.max(np.abs(rest))) if rest.size else 0.0
+        return radius_without_trivial(mu)
+
+
+def radius_without_trivial(mu: np.ndarray) -> float:
+    """Largest |mu| once the one multiplier closest to 1 (the phase shift along an
+    autonomous orbit) is dropped; 0 when it was the only one."""
+    rest = np.delete(mu, int(np.argmin(np.abs(mu - 1.0))))
+    return float(np.max(np.abs(rest))) if rest.size else 0.0
 
 
 def floquet(P: PoincareMap, x_star: np.ndarray, eps) -> FloquetResult:

@@ -44,16 +44,22 @@ class LoopMap:
     """
 
     def __init__(self, settings: ControllerSettings, beats: int = 1, vehicle=None):
-        self.loop = ClosedLoop(settings=settings, vehicle=vehicle)
-        self.settings = settings
-        period = 1.0 / self.settings.frequency_hz
-        ticks = period / self.loop.options.control_period_s
+        loop = ClosedLoop(settings=settings, vehicle=vehicle)
+        period = 1.0 / settings.frequency_hz
+        ticks = period / loop.options.control_period_s
         if abs(ticks - round(ticks)) > 1e-9:
             raise ValueError(f'the wingbeat period {period} s must be a whole number of '
-                             f'control periods ({self.loop.options.control_period_s} s)')
-        self.ticks = int(round(ticks)) * beats
-        self.graph = self.loop.cpg.graph
-        self._cpg_params = None
+                             f'control periods ({loop.options.control_period_s} s)')
+        self.use_loop(loop, int(round(ticks)) * beats)
+        self.settings = settings
+
+    def use_loop(self, loop: ClosedLoop, ticks: int | None = None) -> None:
+        """Evaluate the map on `loop` (its CPG network sets the state's size), `ticks`
+        control ticks an evaluation (default: as before)."""
+        self.loop = loop
+        if ticks is not None:
+            self.ticks = ticks
+        self.graph = loop.cpg.graph
         self.n_cpg = 2 * len(self.graph.joints)
         self.size = 8 + self.n_cpg
 

@@ -46,7 +46,7 @@ from cpg_flight_sim.params import load_vehicle_config
 from cpg_flight_sim.simulator import euler_from_state
 
 from ..closed_loop import ClosedLoop, LoopOptions
-from .floquet import monodromy
+from .floquet import monodromy, radius_without_trivial
 from .loop_map import ALTITUDE_M, LoopMap
 from .newton import damped_newton
 
@@ -84,15 +84,11 @@ class TrimBeatMap(LoopMap):
         base = vehicle if vehicle is not None else load_vehicle_config()
         base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, step_s=step))
         options = LoopOptions(control_period_s=control, cpg_step_s=step, record_joints=False)
-        self.loop = ClosedLoop(settings=settings, vehicle=base, options=options)
+        self.use_loop(ClosedLoop(settings=settings, vehicle=base, options=options),
+                      self.ticks_per_beat * beats)
         self.settings = settings
         self.period_s = period
         self.beats = beats
-        self.ticks = self.ticks_per_beat * beats
-        self.graph = self.loop.cpg.graph
-        self._cpg_params = None
-        self.n_cpg = 2 * len(self.graph.joints)
-        self.size = 8 + self.n_cpg
         self.last: dict = {}
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
@@ -294,9 +290,7 @@ def floquet_radius(point: TrimPoint, base: ControllerSettings) -> tuple[float, n
     M = monodromy(P, z, P.default_eps(), central=True)
     mu = np.linalg.eigvals(M)
     mu = mu[np.argsort(-np.abs(mu))]
-    k = int(np.argmin(np.abs(mu - 1.0)))
-    rest = np.delete(mu, k)
-    return float(np.max(np.abs(rest))), mu
+    return radius_without_trivial(mu), mu
 
 
 # Start of the continuation: a level trim near 6 m/s found with the gains of

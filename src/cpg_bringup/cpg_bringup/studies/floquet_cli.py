@@ -43,7 +43,7 @@ from cpg_controller.controller import ControllerSettings
 from ..orbits.trim import TrimBeatMap, default_settings, shoot, trim_settings, trim_table
 from ..orbits import appendix_a
 from ..orbits.appendix_a import AppendixAParams
-from ..orbits.floquet import monodromy
+from ..orbits.floquet import floquet
 from ..orbits.loop_map import describe_multiplier
 
 TOLERANCE = 0.10
@@ -61,10 +61,8 @@ def analyse_orbit(settings: ControllerSettings, z: np.ndarray, period: float,
         return TrimBeatMap(settings, period_s=T)
     P = P_of(period)
     eps = P.default_eps()
-    M = monodromy(P, z, eps, central=True)
-    mu, V = np.linalg.eig(M)
-    order = np.argsort(-np.abs(mu))
-    mu, V = mu[order], V[:, order]
+    fl = floquet(P, z, eps)
+    mu, V = fl.multipliers, fl.vectors
     flow = flow_direction(P_of, z, period)
     cosines = np.abs(np.conj(V).T @ flow) / (np.linalg.norm(V, axis=0) * np.linalg.norm(flow))
     # The trivial multiplier: among those within 0.02 of 1, the one along the flow
@@ -215,12 +213,9 @@ def orbit_for(settings, z0, T0, log, settle: int = 60):
     """Shoot the orbit; from the trim's orbit when known, else after settling."""
     P = TrimBeatMap(settings)
     if z0 is None:
-        z = P.initial_guess(5.0)
-        for _ in range(settle):
-            zn = P(z)
-            if not np.all(np.isfinite(zn)):
-                return None
-            z = zn
+        z = P.settle(P.initial_guess(5.0), beats=settle)
+        if not np.all(np.isfinite(z)):
+            return None
     else:
         z = z0
     o = shoot(settings, z, T0)

@@ -95,10 +95,7 @@ def jointed_map(settings, fold_amp_deg, fold_offset_deg, vehicle=None) -> LoopMa
     vehicle = vehicle or jointed_vehicle()
     P = LoopMap(settings, vehicle=vehicle)
     net = jointed_network(fold_amp_deg, fold_offset_deg, settings.frequency_hz)
-    P.loop = JointedLoop(settings=P.loop.base_settings, vehicle=vehicle, network=net)
-    P.graph = net.graph
-    P.n_cpg = 2 * len(P.graph.joints)
-    P.size = 8 + P.n_cpg
+    P.use_loop(JointedLoop(settings=P.loop.base_settings, vehicle=vehicle, network=net))
     return P
 
 
