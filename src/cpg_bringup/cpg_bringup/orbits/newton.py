@@ -13,11 +13,12 @@ One iteration, from x with residual r = max |F(x)| (inf norm):
 3. optionally capped, d *= limit_step(d) (<= 1: e.g. a frequency step of at most 0.5 Hz);
 4. backtracking: the trials x + lam d, lam = 1, 1/2, ... (`backtracks` of them); the first
    with a finite F that lowers r is taken. When none does, `keep_last_trial` says what
-   happens: False stops at x (reason 'no descent'), True takes the last, shortest trial
-   anyway and goes on (the shooting of `floquet`, which can climb out of a shallow spot).
+   happens: False stops at x (reason 'no descent': the trims, `trim.shoot`, Appendix A),
+   True takes the last, shortest trial anyway and goes on (as `find_periodic_orbit` and
+   the gain design's banked and turn orbits always have).
 
 It stops when r < tol (checked before every step and after the last), after max_iter
-steps, when F(x) is not finite, or when J is not.
+iterations, when F(x) is not finite, or when J is not.
 
 Not scipy.optimize: `root` (MINPACK hybrd/lm) and `least_squares` take their own steps
 (trust regions, Broyden updates of J, relative finite-difference steps, stopping on the
