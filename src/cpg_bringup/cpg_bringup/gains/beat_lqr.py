@@ -56,7 +56,8 @@ import scipy.linalg
 from cpg_controller.controller import (BEAT_CHANNELS, BEAT_INPUTS, BEAT_STATES,
                                        ControllerSettings, FlightController)
 
-from ..orbits.floquet import find_periodic_orbit, monodromy, newton_least_squares
+from ..orbits.floquet import find_periodic_orbit, monodromy
+from ..orbits.newton import damped_newton
 from ..orbits.loop_map import LoopMap
 from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate, describe
 
@@ -83,10 +84,11 @@ def _channels(c) -> np.ndarray:
     return out
 
 
-class BeatMap:
+class CorrectionBeatMap:
     """F(z, c_prev, c): one wingbeat of the closed loop from the section state z (LoopMap
     coordinates), the corrections ramping from c_prev to c through the controller's own
-    per-beat law (the section at the map's first tick)."""
+    per-beat law (the section at the map's first tick). (Not orbits.trim.TrimBeatMap, the
+    trims' map at any frequency.)"""
 
     def __init__(self, settings: ControllerSettings, vehicle=None):
         self.map = LoopMap(settings.replace(beat_feedback=True), vehicle=vehicle)
@@ -96,18 +98,32 @@ class BeatMap:
     def settings(self) -> ControllerSettings:
         return self.map.settings
 
-    def __call__(self, z, c_prev, c) -> np.ndarray:
+    def load_section(self, z, c_prev, c) -> None:
+        """The loop at the section state z, its controller given c as this beat's target
+        after c_prev (the offsets in force at the section: those of c_prev)."""
         P = self.map
-        loop = P.loop
 
         def controller(target):
-            ctl = _Injected(P.settings, loop.options.control_period_s, target)
+            ctl = _Injected(P.settings, P.loop.options.control_period_s, target)
             ctl.state.beat_target = _channels(c_prev)
             # The phase estimate on the section at the first tick.
             ctl.state.cpg_phase = P.settings.beat_section_phase
             return ctl
-        # Offsets in force at the section: those of the last beat's corrections, c_prev.
         P._load(z, controller=controller(c), primer=controller(c_prev))
+
+    def input_jacobians(self, z, c, h: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+        """(dF/dc_prev, dF/dc) at (z, c, c) by central differences of step h."""
+        m = np.size(c)
+        b_prev = np.column_stack([(self(z, c + d, c) - self(z, c - d, c)) / (2 * h)
+                                  for d in np.eye(m) * h])
+        b_now = np.column_stack([(self(z, c, c + d) - self(z, c, c - d)) / (2 * h)
+                                 for d in np.eye(m) * h])
+        return b_prev, b_now
+
+    def __call__(self, z, c_prev, c) -> np.ndarray:
+        P = self.map
+        loop = P.loop
+        self.load_section(z, c_prev, c)
         for _ in range(P.ticks):
             loop.step_tick()
             if loop.event is not None:
@@ -143,7 +159,7 @@ def start_settings(overrides: dict | None = None) -> ControllerSettings:
     return ControllerSettings.from_mapping(overrides or {}, base=base)
 
 
-def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
+def lqr_gain(F: CorrectionBeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
              q_body=(1, 1, 1, 10, 10, .1, .1, .1), q_cpg: float = 1e-3, q_input: float = 1.0,
              discount: float = 1.02, A: np.ndarray | None = None):
     """The per-beat LQR at the orbit (z*, c*) of F: (K_body (inputs x (8 + inputs)),
@@ -154,11 +170,7 @@ def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
     eps = F.map.default_eps()
     if A is None:
         A = monodromy(lambda x: F(x, cs, cs), zs, eps)
-    e = 1e-4
-    b_prev = np.column_stack([(F(zs, cs + d, cs) - F(zs, cs - d, cs)) / (2 * e)
-                              for d in np.eye(m) * e])
-    b_now = np.column_stack([(F(zs, cs, cs + d) - F(zs, cs, cs - d)) / (2 * e)
-                             for d in np.eye(m) * e])
+    b_prev, b_now = F.input_jacobians(zs, cs)
     n = zs.size
     Aa = np.block([[A, b_prev], [np.zeros((m, n + m))]])
     Ba = np.vstack([b_now, np.eye(m)])
@@ -177,7 +189,7 @@ def lqr_gain(F: BeatMap, zs: np.ndarray, cs: np.ndarray, r: float = 10.0,
             _sorted_abs(Aa - Ba @ K), _sorted_abs(Aa - Ba @ K_body_full))
 
 
-def section_phase(F: BeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
+def section_phase(F: CorrectionBeatMap, zs: np.ndarray, cs: np.ndarray) -> float:
     """The section's phase estimate (controller doc): the flap phase at z* plus the mean
     deviation of the oscillators' relative phases from the commanded potentials."""
     F(zs, cs, cs)
@@ -219,7 +231,7 @@ def design(start: ControllerSettings, r: float = 10.0, q_body=(1, 1, 1, 10, 10, 
                              beat_rate_limit=math.radians(rate_limit_deg))
     if not keep_laws:
         settings = settings.replace(**PER_TICK_LAWS)
-    F = BeatMap(settings)
+    F = CorrectionBeatMap(settings)
     zero = np.zeros(BEAT_INPUTS)
     orbit = find_periodic_orbit(lambda x: F(x, zero, zero), z, F.map.default_eps(), tol=1e-8,
                                 max_iter=20)
@@ -251,7 +263,7 @@ def flap_phase(z: np.ndarray) -> float:
     return math.atan2(z[BEAT_STATES + 1], z[BEAT_STATES])
 
 
-def banked_orbit(F: BeatMap, x: np.ndarray, roll: float | None, rate: float | None,
+def banked_orbit(F: CorrectionBeatMap, x: np.ndarray, roll: float | None, rate: float | None,
                  iters: int = 8, tol: float = 1e-7, phase: float | None = None):
     """Newton on x = (z, c) for F(z, c, c) = z with the roll at the section and the mean
     heading rate over the beat as given [rad, rad/s] (None: c held, z alone); least
@@ -278,7 +290,9 @@ def banked_orbit(F: BeatMap, x: np.ndarray, roll: float | None, rate: float | No
             parts.append([(flap_phase(z) - phase + math.pi) % (2 * math.pi) - math.pi])
         return np.concatenate(parts)
 
-    x, res = newton_least_squares(resid, x, eps, tol=tol, max_iter=iters, backtracks=6)
+    sol = damped_newton(resid, x, eps, tol=tol, max_iter=iters, backtracks=6,
+                        keep_last_trial=True)
+    x, res = sol.x, sol.residual
     if not free_c:
         x = np.concatenate([x, c_fixed])
     return x, res
@@ -302,7 +316,7 @@ def turn_path(d: Design, roll: float, rate: float, steps: int = 10, r: float = 1
               log=print, phase: float | None = None) -> list:
     """Banked constant-offset orbits from the straight design's to (roll, rate), in `steps`
     equal steps, each with its LQR gain (for gain scheduling along the path)."""
-    F = BeatMap(d.settings)
+    F = CorrectionBeatMap(d.settings)
     n = F.size
     x = np.concatenate([d.z_star, np.zeros(BEAT_INPUTS)])
     out = []
