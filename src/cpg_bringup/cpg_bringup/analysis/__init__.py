@@ -3,8 +3,11 @@ rclpy. They read a `cpg_bringup.flightlog.FlightLog` (world NED, body FRD, SI, a
 rad); only `paper_runs` flies; degrees appear only in `_deg` names and in plot labels.
 
 Modules:
-    slow_dynamics  -- per-wingbeat extraction, steady-state/FFT windows, the
-                      second-order fit of Section IV, step and ramp schedules.
+    slow_dynamics  -- Section IV from a flight log to the fits, over:
+    wingbeats      -- per-wingbeat extraction (max, min, mean over every beat);
+    spectra        -- steady-state and FFT windows before and after a change;
+    schedules      -- step and ramp schedules with seeded random lengths;
+    second_order   -- the second-order fit of Section IV.
     metrics        -- scalar summaries of a `FlightLog` (roll, yaw rate, altitude gain...).
     figures        -- the paper's figures as PNG files (matplotlib, Agg backend).
     synthetic      -- a synthetic flight log for the analyses' own tests.
