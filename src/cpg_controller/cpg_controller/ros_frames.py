@@ -1,39 +1,19 @@
 """Odometry in ROS frames (REP-103/147: world ENU, body FLU) to the paper's NED/FRD axes.
 
-Pure numpy/scipy; the node calls `odometry_arrays_to_state` on the message's numbers.
-The inverse lives in the simulator (a vehicle produces odometry, the controller
-consumes it); tests/ checks the two round-trip.
+Pure numpy; the node calls `odometry_arrays_to_state` on the message's numbers. The
+conversions are :mod:`cpg_node_common.rep103`'s, the same functions the simulator produces
+odometry with (a vehicle produces odometry, the controller consumes it), so the round trip
+is exact; tests/ checks it.
 """
 from __future__ import annotations
 
 import math
 
+from cpg_node_common.rep103 import (enu_to_ned, flu_to_frd,  # noqa: F401 - re-exported
+                                    quat_enu_flu_to_ned_frd, R_FLU_FRD, R_NED_ENU)
 import numpy as np
 
 from .controller import VehicleState
-
-# World: NED from ENU swaps x, y and flips z. Body: FRD from FLU flips y, z.
-R_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-R_FLU_FRD = np.diag([1.0, -1.0, -1.0])
-
-
-def enu_to_ned(v_enu) -> np.ndarray:
-    return R_NED_ENU @ np.asarray(v_enu, dtype=float)
-
-
-def flu_to_frd(v_flu) -> np.ndarray:
-    return R_FLU_FRD @ np.asarray(v_flu, dtype=float)
-
-
-def quat_enu_flu_to_ned_frd(q_xyzw) -> np.ndarray:
-    """Body(FLU)->world(ENU) quaternion to body(FRD)->world(NED), scalar-last, w >= 0:
-    R_ned_frd = S R_enu_flu F as the quaternion product q_S (x) q (x) q_F in closed form,
-    q_S = (1, 1, 0, 0)/sqrt 2 and q_F = (1, 0, 0, 0) (the same arithmetic as the simulator's
-    inverse, so an odometry round trip is exact; tests/ checks both against the matrices)."""
-    x, y, z, w = (float(c) for c in q_xyzw)
-    a = math.sqrt(0.5) / math.sqrt(x * x + y * y + z * z + w * w)
-    q = np.array([a * (x + y), a * (x - y), a * (w - z), a * (w + z)])
-    return -q if q[3] < 0 else q
 
 
 def euler_zyx(q_xyzw) -> tuple[float, float, float]:

@@ -330,3 +330,21 @@ def test_closed_form_frame_conversions_match_the_matrices_and_scipy():
             np.testing.assert_allclose(euler_zyx(q_ned), (roll, pitch, yaw), atol=1e-12)
         back = frames.quat_ned_frd_to_enu_flu(q_ned)
         np.testing.assert_allclose(back, q if q[3] >= 0 else -q, atol=1e-15)
+
+
+def test_one_conversion_per_direction_for_simulator_and_controller():
+    """The controller reads odometry with the very functions the simulator writes it with
+    (cpg_node_common.rep103), so the state it sees is the simulator's, bit for bit."""
+    from cpg_controller import ros_frames
+    from cpg_flight_sim import frames
+    from cpg_node_common import rep103
+    for name in ('enu_to_ned', 'flu_to_frd', 'quat_enu_flu_to_ned_frd'):
+        assert getattr(ros_frames, name) is getattr(rep103, name) is getattr(frames, name)
+    rng = np.random.default_rng(5)
+    for q in Rotation.random(50, random_state=rng).as_quat():
+        x = np.concatenate([rng.normal(size=3), [0.0, -0.0, 1.5],
+                            q if q[3] >= 0 else -q, [-0.0, 0.0, rng.normal()]])
+        s = odometry_arrays_to_state(0.0, *frames.state_to_enu_flu(x))
+        assert s.position_ned_m.tobytes() == x[0:3].tobytes()
+        assert s.velocity_frd_m_s.tobytes() == x[3:6].tobytes()
+        assert s.rates_frd_rad_s.tobytes() == x[10:13].tobytes()

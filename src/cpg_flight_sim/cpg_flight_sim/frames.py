@@ -1,4 +1,5 @@
-"""Axes, rotation matrices of Eq. (4), (10)-(13), (15), and the ROS edge conversions.
+"""Axes, rotation matrices of Eq. (4), (10)-(13), (15), and the simulator state on the ROS
+edge (the REP-103 conversions themselves: :mod:`cpg_node_common.rep103`).
 
 Conventions (drawn in docs/frames.md):
 
@@ -27,6 +28,8 @@ from __future__ import annotations
 
 import math
 
+from cpg_node_common.rep103 import (enu_to_ned, flu_to_frd, frd_to_flu, ned_to_enu,
+                                    quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu)
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -35,7 +38,8 @@ __all__ = [
     'T_be', 'T_eb', 'MIRROR', 'mirror_vector', 'mirror_axial',
     'ned_to_enu', 'enu_to_ned', 'frd_to_flu', 'flu_to_frd',
     'quat_ned_frd_to_enu_flu', 'quat_enu_flu_to_ned_frd',
-    'euler_from_quat', 'quat_from_euler', 'dcm_from_quat',
+    'euler_from_quat', 'quat_from_euler', 'dcm_from_quat', 'state_to_enu_flu',
+    'state_from_enu_flu',
 ]
 
 
@@ -135,61 +139,8 @@ def mirror_axial(v) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- ROS edge (REP-103)
-
-_SWAP = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # NED<->ENU (involution)
-_FLIP = np.diag([1.0, -1.0, -1.0])  # FRD<->FLU (involution)
-# FLU<-FRD and ENU<-NED are proper rotations: FRD->FLU is Rot_x(pi); NED->ENU is
-# a rotation by pi about the axis (1, 1, 0)/sqrt(2) (quaternions in _swap_flip).
-
-
-def ned_to_enu(v) -> np.ndarray:
-    """World vector(s) NED -> ENU: (n, e, d) -> (e, n, -d). Shape (..., 3)."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
-
-
-def enu_to_ned(v) -> np.ndarray:
-    """World vector(s) ENU -> NED: (e, n, u) -> (n, e, -u). Shape (..., 3)."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
-
-
-def frd_to_flu(v) -> np.ndarray:
-    """Body vector(s) FRD -> FLU: (x, y, z) -> (x, -y, -z). Valid for polar and axial vectors."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
-
-
-def flu_to_frd(v) -> np.ndarray:
-    """Body vector(s) FLU -> FRD: (x, y, z) -> (x, -y, -z)."""
-    return frd_to_flu(v)
-
-
-def _swap_flip(q_xyzw) -> np.ndarray:
-    """q_S (x) q (x) q_F in closed form, sign fixed so that w >= 0: q_S = (1, 1, 0, 0)/sqrt 2
-    (pi about the NED/ENU diagonal), q_F = (1, 0, 0, 0) (pi about body x). Both are
-    involutions, so the same product converts either way. Closed form rather than scipy's
-    Rotation products: it runs at every control tick and odometry message (~70 us less
-    each); a test checks it against the matrices S R F."""
-    x, y, z, w = (float(c) for c in q_xyzw)
-    a = math.sqrt(0.5) / math.sqrt(x * x + y * y + z * z + w * w)
-    q = np.array([a * (x + y), a * (x - y), a * (w - z), a * (w + z)])
-    return -q if q[3] < 0 else q
-
-
-def quat_ned_frd_to_enu_flu(q_xyzw) -> np.ndarray:
-    """Attitude body(FRD)->world(NED) quaternion -> body(FLU)->world(ENU), (x, y, z, w).
-
-    R_enu_flu = S R_ned_frd F with S the NED<->ENU swap and F the FRD<->FLU flip.
-    The sign is fixed so that w >= 0.
-    """
-    return _swap_flip(q_xyzw)
-
-
-def quat_enu_flu_to_ned_frd(q_xyzw) -> np.ndarray:
-    """Attitude body(FLU)->world(ENU) quaternion -> body(FRD)->world(NED), (x, y, z, w),
-    w >= 0."""
-    return _swap_flip(q_xyzw)
+# The conversions themselves live in cpg_node_common.rep103 (one function per direction,
+# shared with the controller); re-exported here for the simulator's modules and tests.
 
 
 def state_to_enu_flu(x):
@@ -199,3 +150,14 @@ def state_to_enu_flu(x):
     see the same numbers."""
     return (ned_to_enu(x[0:3]), quat_ned_frd_to_enu_flu(x[6:10]),
             frd_to_flu(x[3:6]), frd_to_flu(x[10:13]))
+
+
+def state_from_enu_flu(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
+    """Inverse of :func:`state_to_enu_flu`: the (13,) NED/FRD state from odometry numbers
+    (for tests and consumers that want NED/FRD back)."""
+    x = np.empty(13)
+    x[0:3] = enu_to_ned(p_enu)
+    x[3:6] = flu_to_frd(v_flu)
+    x[6:10] = quat_enu_flu_to_ned_frd(q_enu_flu)
+    x[10:13] = flu_to_frd(w_flu)
+    return x

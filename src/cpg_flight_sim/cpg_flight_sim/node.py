@@ -161,15 +161,8 @@ def ns_to_stamp(ns: int) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=nsec)
 
 
-def ros_to_state(p_enu, q_enu_flu, v_flu, w_flu) -> np.ndarray:
-    """Inverse of :func:`frames.state_to_enu_flu` (for tests and consumers that want
-    NED/FRD back)."""
-    x = np.empty(13)
-    x[0:3] = frames.enu_to_ned(p_enu)
-    x[3:6] = frames.flu_to_frd(v_flu)
-    x[6:10] = frames.quat_enu_flu_to_ned_frd(q_enu_flu)
-    x[10:13] = frames.flu_to_frd(w_flu)
-    return x
+# The inverse of frames.state_to_enu_flu, under the name tests and tools know it by.
+ros_to_state = frames.state_from_enu_flu
 
 
 def _finite_msg(*arrays) -> bool:
