@@ -26,22 +26,21 @@ with its bounds; a topic value is clamped into it (WARN on /diagnostics). Subscr
 from __future__ import annotations
 
 import copy
-import json
 import math
 
-import rclpy
 from cpg_interfaces.msg import CpgParameters, CpgState, FlightSetpoint
 from geometry_msgs.msg import Twist
 from cpg_node_common.clock_guard import guard_clock
 from cpg_node_common.contract import Refusals
+from cpg_node_common.node_main import run
 from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
+from cpg_node_common.stamps import stamp_to_s
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -77,10 +76,6 @@ SETPOINT_DESCRIPTIONS = {
     'setpoint.turn_rate_deg_s': ('heading-rate setpoint [deg/s], world ENU: positive is a '
                                  'left turn (REP-103)', (-360.0, 360.0)),
 }
-
-
-def _time_s(stamp) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 class FlightControllerNode(Node):
@@ -411,7 +406,7 @@ class FlightControllerNode(Node):
     def _on_cpg_state(self, msg: CpgState) -> None:
         try:
             i = list(msg.joint_names).index('right_flap')
-            t = _time_s(msg.header.stamp)
+            t = stamp_to_s(msg.header.stamp)
             x, v = float(msg.x[i]), float(msg.v[i])
         except (ValueError, IndexError):
             return                       # not this CPG's: nothing to take
@@ -516,7 +511,7 @@ class FlightControllerNode(Node):
         return None
 
     def _on_odom(self, msg: Odometry):
-        t = _time_s(msg.header.stamp)
+        t = stamp_to_s(msg.header.stamp)
         period = self.controller.period_s
         if t + 1e-9 < self._next_tick:
             # The simulator re-publishes the state it waits at (every 0.5 s in lockstep).
@@ -526,7 +521,7 @@ class FlightControllerNode(Node):
                 self._republished += 1
                 self.get_logger().warning(
                     f'odometry at t = {t:.3f} s again (the loop waits): re-sending the '
-                    f'cpg_parameters of t = {_time_s(self._last_params.header.stamp):.3f} s',
+                    f'cpg_parameters of t = {stamp_to_s(self._last_params.header.stamp):.3f} s',
                     throttle_duration_sec=1.0)
                 self._pub_params.publish(self._last_params)
             elif self._last_params is not None and t + 1e-9 < self._tick_t:
@@ -658,22 +653,9 @@ def command_to_msg(command, stamp, period_s: float) -> CpgParameters:
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FlightControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:
-        # A configuration error (scenario file, parameter) gets one clear line.
-        print(f'flight_controller_node: {error}', flush=True)
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            print('published_counts ' + json.dumps(node.published_counts), flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # A configuration error (scenario file, parameter) gets one clear line.
+    run(FlightControllerNode, 'flight_controller_node', args, invalid_prefix='',
+        shutdown_errors_benign=False)
 
 
 if __name__ == '__main__':

@@ -77,23 +77,21 @@ from __future__ import annotations
 import bisect
 from collections import deque
 import functools
-import json
 import math
 import time
 from typing import Optional
 
-from builtin_interfaces.msg import Time as TimeMsg
+from cpg_node_common.descriptors import described, float_range, int_range
+from cpg_node_common.node_main import run
 from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
+from cpg_node_common.stamps import ns_to_stamp, stamp_to_ns  # noqa: F401 - tests import them
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -132,33 +130,6 @@ REJECT_REASONS = ('oversized', 'missing_name', 'unknown_name', 'duplicate_name',
                   'length_mismatch', 'non_finite', 'stamp_backwards', 'stamp_ahead',
                   'other_writer', 'trajectory_not_lockstep', 'trajectory_times')
 TRAJECTORY_TOPIC = 'joint_trajectory'
-
-
-def _float_desc(text, lo, hi, read_only=False):
-    return ParameterDescriptor(description=text, read_only=read_only, floating_point_range=[
-        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
-
-
-def _int_desc(text, lo, hi):
-    return ParameterDescriptor(description=text, integer_range=[
-        IntegerRange(from_value=int(lo), to_value=int(hi), step=1)])
-
-
-def _desc(text, read_only=False, ptype=None):
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if ptype is not None:
-        d.type = ptype
-    return d
-
-
-def stamp_to_ns(stamp) -> int:
-    """builtin_interfaces/Time -> integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def ns_to_stamp(ns: int) -> TimeMsg:
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    return TimeMsg(sec=sec, nanosec=nsec)
 
 
 # The inverse of frames.state_to_enu_flu, under the name tests and tools know it by.
@@ -289,7 +260,7 @@ class FlightSimNode(Node):
         def d(name, value, descriptor):
             self._my_names.append(name)
             return self.declare_parameter(name, value, descriptor)
-        d('vehicle_config', '', _desc(
+        d('vehicle_config', '', described(
             "vehicle YAML (config/vehicle.yaml layout); '' = the repository's/installed "
             'config/vehicle.yaml'))
         path = self.get_parameter('vehicle_config').value
@@ -297,7 +268,7 @@ class FlightSimNode(Node):
             cfg = load_vehicle_config(path or None)
         except ValueError as exc:
             raise ValueError(f'vehicle_config: {exc}') from None
-        d('scenario_file', '', _desc(
+        d('scenario_file', '', described(
             "scenario YAML (config/scenarios/); its initial_state is the default of the "
             "initial_* parameters (a params file or -p still wins); '' = the vehicle "
             "config's initial state", read_only=True))
@@ -306,29 +277,29 @@ class FlightSimNode(Node):
                                           cfg.initial_state)
         except ValueError as exc:
             raise ValueError(f'scenario_file: {exc}') from None
-        d('step_s', float(cfg.sim.step_s), _float_desc(
+        d('step_s', float(cfg.sim.step_s), float_range(
             'RK4 step h [s]; a whole number of nanoseconds; must divide every publish period '
             'and the command period (default: vehicle config sim.step_s)', 1e-5, 0.01))
-        d('pacing', 'lockstep', _desc("'lockstep' (deterministic) or 'realtime' (wall clock "
+        d('pacing', 'lockstep', described("'lockstep' (deterministic) or 'realtime' (wall clock "
                                       'x real_time_factor)', read_only=True))
-        d('required_subscribers', [''], _desc(
+        d('required_subscribers', [''], described(
             "lockstep: publish nothing and do not start until each listed output has that "
             "many matched subscribers, as 'topic=N' (e.g. 'odom=2'), and joint_commands=N "
             "that many matched publishers; [''] = start at once. A recorder then holds the "
             'flight from t = 0 and no first command is lost', read_only=True))
         pacing = self.get_parameter('pacing').value
-        d('single_writer', pacing == 'lockstep', _desc(
+        d('single_writer', pacing == 'lockstep', described(
             'accept joint_commands from the first writer only (while it lives); a second '
             'writer is reported on /diagnostics either way (default: on in lockstep)'))
-        d('publish_state_on_wait', False, _desc(
+        d('publish_state_on_wait', False, described(
             'lockstep: a wait longer than 20 ms (wall) also publishes odom, imu and /clock '
             'at the time waited at where they are not due, for a consumer whose tick is off '
             'their publish grid (a controller period not a multiple of the odom period). '
             'Where waits fall depends on the machine, so these extra samples do too; off '
             '(the default), a consumer must tick on the grid'))
-        d('real_time_factor', 1.0, _float_desc('realtime pacing: simulated s per wall s',
+        d('real_time_factor', 1.0, float_range('realtime pacing: simulated s per wall s',
                                                0.01, 100.0))
-        d('lockstep_real_time_factor', 0.0, _float_desc(
+        d('lockstep_real_time_factor', 0.0, float_range(
             'lockstep: at most this many simulated s per wall s (slow motion: the same '
             'flight, slower); 0 = as fast as the loop allows', 0.0, 100.0))
         for name, default, what in (('odom_rate_hz', 100.0, 'odom'), ('imu_rate_hz', 100.0,
@@ -340,69 +311,69 @@ class FlightSimNode(Node):
                                      'aero_wrench_right, aero_wrench_left'),
                                     ('wind_rate_hz', 100.0, 'wind (only while the wind is '
                                      'on)')):
-            d(name, default, _float_desc(
+            d(name, default, float_range(
                 f'publish rate of {what} in simulated time [Hz]; 0 = off; 1/(rate h) must be '
                 'a whole number', 0.0, 1e5))
-        d('diagnostics_period_s', 1.0, _float_desc('period of /diagnostics (wall clock) [s]',
+        d('diagnostics_period_s', 1.0, float_range('period of /diagnostics (wall clock) [s]',
                                                    0.05, 60.0))
-        d('input_timeout_s', 2.0, _float_desc(
+        d('input_timeout_s', 2.0, float_range(
             'lockstep: wall-clock wait for joint_commands before it is reported [s]',
             0.01, 3600.0))
-        d('lockstep_on_timeout', 'wait', _desc(
+        d('lockstep_on_timeout', 'wait', described(
             "lockstep, after input_timeout_s: 'wait' (stay deterministic) or 'continue' "
             '(run on with the held command at the wall clock rate)'))
-        d('command_timeout_s', 0.1, _float_desc(
+        d('command_timeout_s', 0.1, float_range(
             'realtime watchdog: commands older than this (wall) put the wings in the safe '
             'state [s]', 0.001, 60.0))
-        d('max_command_lead_s', 1.0, _float_desc(
+        d('max_command_lead_s', 1.0, float_range(
             'a command stamped more than this ahead of its time reference and of the '
             'newest accepted stamp is refused (stamp_ahead): one such stamp, accepted, '
             'would make every real command after it "stamped backwards". Reference: the '
             'simulated time; in realtime pacing, whichever of it and the system clock is '
             'nearer the stamp [s]', 0.05, 3600.0))
-        d('safe_joint_positions_deg', [0.0] * 6, _desc(
+        d('safe_joint_positions_deg', [0.0] * 6, described(
             'safe wing state (6 or 8 joint angles, architecture order) [deg]: watchdog '
             'target and the command before the first one'))
-        d('actuator_enabled', bool(cfg.actuator.enabled), _desc(
+        d('actuator_enabled', bool(cfg.actuator.enabled), described(
             'servo model (first-order lag + rate limit) between command and joint'))
-        d('actuator_bandwidth_rad_s', float(cfg.actuator.bandwidth_rad_s), _float_desc(
+        d('actuator_bandwidth_rad_s', float(cfg.actuator.bandwidth_rad_s), float_range(
             'servo model bandwidth [rad/s]', 0.1, 1e5))
-        d('actuator_rate_limit_rad_s', float(cfg.actuator.rate_limit_rad_s), _float_desc(
+        d('actuator_rate_limit_rad_s', float(cfg.actuator.rate_limit_rad_s), float_range(
             'servo model rate limit [rad/s]', 0.01, 1e5))
-        d('imu_gyro_noise_std_rad_s', 0.0, _float_desc('IMU rate noise std [rad/s]', 0.0, 10.0))
-        d('imu_accel_noise_std_m_s2', 0.0, _float_desc('IMU specific-force noise std [m/s^2]',
+        d('imu_gyro_noise_std_rad_s', 0.0, float_range('IMU rate noise std [rad/s]', 0.0, 10.0))
+        d('imu_accel_noise_std_m_s2', 0.0, float_range('IMU specific-force noise std [m/s^2]',
                                                        0.0, 100.0))
-        d('noise_seed', 0, _int_desc('seed of the IMU noise generator', 0, 2 ** 31 - 1))
+        d('noise_seed', 0, int_range('seed of the IMU noise generator', 0, 2 ** 31 - 1))
         arr = None
-        d('initial_position_ned_m', list(init.position_ned_m), _desc(
+        d('initial_position_ned_m', list(init.position_ned_m), described(
             'initial c.g. position, world NED [m] (default: vehicle config)', ptype=arr))
-        d('initial_velocity_body_m_s', list(init.velocity_body_m_s), _desc(
+        d('initial_velocity_body_m_s', list(init.velocity_body_m_s), described(
             'initial velocity, body FRD [m/s]', ptype=arr))
-        d('initial_euler_deg', [math.degrees(a) for a in init.euler_rad], _desc(
+        d('initial_euler_deg', [math.degrees(a) for a in init.euler_rad], described(
             'initial roll, pitch, yaw (aerospace ZYX, NED) [deg]', ptype=arr))
-        d('initial_omega_body_rad_s', list(init.omega_body_rad_s), _desc(
+        d('initial_omega_body_rad_s', list(init.omega_body_rad_s), described(
             'initial body rate, FRD [rad/s]', ptype=arr))
-        d('hold_attitude', False, _desc('freeze the attitude (forces-only runs)'))
+        d('hold_attitude', False, described('freeze the attitude (forces-only runs)'))
         # Wind (cpg_flight_sim.wind; docs/robustness.md): off by default.
-        d('wind_steady_enu_m_s', [0.0, 0.0, 0.0], _desc(
+        d('wind_steady_enu_m_s', [0.0, 0.0, 0.0], described(
             'steady wind, world ENU (east, north, up) [m/s], the velocity of the air'))
-        d('wind_turbulence', 'none', _desc(
+        d('wind_turbulence', 'none', described(
             "Dryden turbulence (MIL-F-8785C low altitude): 'none', 'light', 'moderate', "
             "'severe' (W20 = 15, 30, 45 kt)"))
-        d('wind_turbulence_w20_m_s', 0.0, _float_desc(
+        d('wind_turbulence_w20_m_s', 0.0, float_range(
             'W20, the wind speed 20 ft above ground setting the turbulence intensity '
             '(sigma_w = 0.1 W20) [m/s]; 0 = the level of wind_turbulence', 0.0, 50.0))
-        d('wind_turbulence_airspeed_m_s', 5.0, _float_desc(
+        d('wind_turbulence_airspeed_m_s', 5.0, float_range(
             "airspeed V turning the Dryden spatial spectra into time (frozen turbulence) "
             '[m/s]: the vehicle\'s flight speed', 0.1, 100.0))
-        d('wind_turbulence_altitude_m', 50.0, _float_desc(
+        d('wind_turbulence_altitude_m', 50.0, float_range(
             'altitude of the Dryden scale lengths and intensities [m] (clamped to 10-1000 ft)',
             0.0, 10000.0))
-        d('wind_turbulence_heading_deg', 0.0, _float_desc(
+        d('wind_turbulence_heading_deg', 0.0, float_range(
             'compass heading (clockwise from north) of the turbulence u axis where the '
             'steady wind has no horizontal part [deg]', -360.0, 360.0))
-        d('wind_seed', 0, _int_desc('seed of the turbulence stream', 0, 2 ** 31 - 1))
-        d('wind_gusts', [0.0], _desc(
+        d('wind_seed', 0, int_range('seed of the turbulence stream', 0, 2 ** 31 - 1))
+        d('wind_gusts', [0.0], described(
             '1-cosine gusts, 5 numbers each: start [s], duration [s], amplitude east, north, '
             'up [m/s] (w = A/2 (1 - cos(2 pi (t - t0)/T)) for t0 <= t <= t0 + T); [0.0] = '
             'none', ptype=arr))
@@ -410,19 +381,19 @@ class FlightSimNode(Node):
         for c in SENSOR_CHANNELS:
             unit, what = SENSOR_UNITS[c]
             for t, _, text in SENSOR_TERMS:
-                d(sensor_param_name(c, t), 0.0, _float_desc(f'{what}: {text} [{unit.replace("_", "/", 1)}'
+                d(sensor_param_name(c, t), 0.0, float_range(f'{what}: {text} [{unit.replace("_", "/", 1)}'
                                          + ('/sqrt(s)' if t == 'walk' else '') + ']',
                                          0.0, SENSOR_LIMITS[c]))
-        d('sensor_delay_s', 0.0, _float_desc(
+        d('sensor_delay_s', 0.0, float_range(
             'odom/imu delivered this late (the state sampled then, stamped now) [s]; a whole '
             'number of odom periods', 0.0, 1.0))
-        d('sensor_seed', 0, _int_desc('seed of the sensor noise stream', 0, 2 ** 31 - 1))
-        d('world_frame_id', 'odom', _desc('frame_id of the world (ENU)'))
-        d('body_frame_id', 'base_link', _desc('frame_id of the body (FLU)'))
-        d('realtime_deadline_s', 0.001, _float_desc(
+        d('sensor_seed', 0, int_range('seed of the sensor noise stream', 0, 2 ** 31 - 1))
+        d('world_frame_id', 'odom', described('frame_id of the world (ENU)'))
+        d('body_frame_id', 'base_link', described('frame_id of the body (FLU)'))
+        d('realtime_deadline_s', 0.001, float_range(
             'realtime: a step whose state is ready later than this after its due wall time '
             'is a deadline miss (default one 1 kHz step) [s]', 1e-5, 1.0))
-        d('max_steps_per_callback', 2000, _int_desc(
+        d('max_steps_per_callback', 2000, int_range(
             'lockstep/realtime: most steps integrated in one callback', 1, 1000000))
 
     def _read_params(self, overrides=None):
@@ -857,7 +828,7 @@ class FlightSimNode(Node):
                 return None, 'length_mismatch', f'point {i}'
             pos[i, idx] = pt.positions
             vel[i, idx] = pt.velocities
-            offsets[i] = pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec
+            offsets[i] = stamp_to_ns(pt.time_from_start)
         if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
                 and np.all(np.abs(vel) <= contract.MAX_JOINT_RATE_RAD_S)):
             return None, 'non_finite', ''
@@ -1482,26 +1453,7 @@ class FlightSimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FlightSimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(f'flight_sim_node: invalid configuration: {exc}', flush=True)
-        raise SystemExit(2)
-    except Exception:  # noqa: BLE001
-        # SIGTERM shuts the context down; rclpy may then fail inside spin() with an
-        # RCLError instead of ExternalShutdownException. Only then is it benign.
-        if node is None or rclpy.ok(context=node.context):
-            raise
-    finally:
-        if node is not None:
-            print('published_counts ' + json.dumps(node.published_counts), flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run(FlightSimNode, 'flight_sim_node', args)
 
 
 if __name__ == '__main__':

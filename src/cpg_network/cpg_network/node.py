@@ -51,24 +51,23 @@ the next CPG step, on top of the parameters in effect (including the topic's).
 from __future__ import annotations
 
 import functools
-import json
 import math
 import time
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time as TimeMsg
 from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
 from cpg_interfaces.msg import CpgState
 from cpg_node_common.clock_guard import guard_clock
 from cpg_node_common.contract import check_size, check_text, Refusals, Refused
+from cpg_node_common.descriptors import described, float_range, int_range
+from cpg_node_common.node_main import run
 from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
+from cpg_node_common.stamps import ns_to_stamp, stamp_to_ns
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -93,31 +92,7 @@ LOCKSTEP_DECIMATION = ('publish_decimation is 1 in lockstep pacing and cannot ch
                        'to publish every n-th step')
 
 
-def _float_desc(text, lo, hi, read_only=False):
-    return ParameterDescriptor(
-        description=text, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                 step=0.0)])
-
-
-def _int_desc(text, lo, hi, read_only=False):
-    return ParameterDescriptor(description=text, read_only=read_only,
-                               integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
-
-
-def _str_desc(text, read_only=True):
-    return ParameterDescriptor(description=text, read_only=read_only)
-
-
 SCALAR_DESCRIPTORS = {n: (text, lo, hi) for n, (text, lo, hi, _) in contract.SCALARS.items()}
-
-
-def stamp_to_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def ns_to_stamp(t_ns: int) -> TimeMsg:
-    return TimeMsg(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
 
 
 def params_from_msg(msg, base: CpgParameters, graph) -> CpgParameters:
@@ -206,42 +181,44 @@ class CpgNetworkNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         log = self.get_logger()
         # -- structure (read-only) -----------------------------------------------------
-        self.declare_parameter('network_file', '', _str_desc(
+        self.declare_parameter('network_file', '', described(
             'network YAML (graph and per-joint patterns, see cpg_network.network.NetworkConfig);'
-            ' empty: the builtin `graph` with identity patterns'))
-        self.declare_parameter('graph', 'configuration_a', _str_desc(
-            f'builtin graph when network_file is empty: {sorted(BUILTIN_GRAPHS)}'))
-        self.declare_parameter('seed', 0, _int_desc(
+            ' empty: the builtin `graph` with identity patterns', read_only=True))
+        self.declare_parameter('graph', 'configuration_a', described(
+            f'builtin graph when network_file is empty: {sorted(BUILTIN_GRAPHS)}',
+            read_only=True))
+        self.declare_parameter('seed', 0, int_range(
             'initial oscillator state: -1 = on the synchronized limit cycle; otherwise random '
             'from numpy.random.default_rng(seed)', -1, 2 ** 31 - 1, read_only=True))
-        self.declare_parameter('step_size_s', 0.001, _float_desc(
+        self.declare_parameter('step_size_s', 0.001, float_range(
             'fixed RK4 step of the CPG [s]', 1e-5, 0.02, read_only=True))
-        self.declare_parameter('pacing', 'clock', _str_desc(
+        self.declare_parameter('pacing', 'clock', described(
             "'clock': timer on the node clock (use_sim_time follows /clock); 'lockstep': run "
-            'ahead to the horizon promised by the last cpg_parameters set, then wait'))
+            'ahead to the horizon promised by the last cpg_parameters set, then wait',
+            read_only=True))
         # -- run-time options ------------------------------------------------------------
-        self.declare_parameter('publish_decimation', 1, _int_desc(
+        self.declare_parameter('publish_decimation', 1, int_range(
             'publish joint_commands every n-th CPG step (clock pacing; 1 in lockstep, read-only '
             'there)', 1, 1000))
-        self.declare_parameter('lockstep_trajectory', False, ParameterDescriptor(
-            description='lockstep: publish each stretch as one joint_trajectory message '
+        self.declare_parameter('lockstep_trajectory', False, described(
+            'lockstep: publish each stretch as one joint_trajectory message '
             '(points with positions and velocities, interpolated by the simulator) instead '
             'of a joint_commands JointState per step', read_only=True))
-        self.declare_parameter('state_decimation', 10, _int_desc(
+        self.declare_parameter('state_decimation', 10, int_range(
             'publish cpg_state every n-th CPG step', 1, 100000))
-        self.declare_parameter('wait_for_parameters', False, ParameterDescriptor(
-            description='publish nothing before the first cpg_parameters set'))
-        self.declare_parameter('input_timeout_s', 1.0, _float_desc(
+        self.declare_parameter('wait_for_parameters', False, described(
+            'publish nothing before the first cpg_parameters set'))
+        self.declare_parameter('input_timeout_s', 1.0, float_range(
             'wall-clock wait for cpg_parameters (lockstep) before reporting it on /diagnostics '
             'and going on with the last parameters [s]', 0.01, 3600.0))
-        self.declare_parameter('clock_timer_period_s', 0.0, _float_desc(
+        self.declare_parameter('clock_timer_period_s', 0.0, float_range(
             "period of the clock-pacing timer [s]; each firing integrates up to the clock's "
             'time. 0: one CPG step times publish_decimation (the default; lowest latency). '
             'Larger values save CPU (each rclpy timer wake costs a few hundred us) at the '
             'cost of delivering commands in bursts', 0.0, 0.1, read_only=True))
-        self.declare_parameter('diagnostics_period_s', 1.0, _float_desc(
+        self.declare_parameter('diagnostics_period_s', 1.0, float_range(
             'period of the /diagnostics status (wall clock) [s]', 0.05, 60.0))
-        self.declare_parameter('max_parameters_lead_s', 1.0, _float_desc(
+        self.declare_parameter('max_parameters_lead_s', 1.0, float_range(
             'a cpg_parameters set stamped more than this ahead of the CPG\'s own time '
             '(lockstep) or of the node clock (clock pacing) is refused (stamp_ahead) [s]',
             0.01, 3600.0))
@@ -266,18 +243,18 @@ class CpgNetworkNode(Node):
         self._cpg_names = set(defaults)
         for name in SCALAR_NAMES:
             text, lo, hi = SCALAR_DESCRIPTORS[name]
-            self.declare_parameter(name, defaults[name], _float_desc(text, lo, hi))
+            self.declare_parameter(name, defaults[name], float_range(text, lo, hi))
         for j in self.graph.joints:
             self.declare_parameter(f'amplitude_deg.{j}', defaults[f'amplitude_deg.{j}'],
-                                   _float_desc(f'oscillation amplitude rho of {j} [deg], > 0',
+                                   float_range(f'oscillation amplitude rho of {j} [deg], > 0',
                                                *contract.AMPLITUDE.range_in_unit))
             self.declare_parameter(f'bias_deg.{j}', defaults[f'bias_deg.{j}'],
-                                   _float_desc(f'bias a of {j} [deg]',
+                                   float_range(f'bias a of {j} [deg]',
                                                *contract.BIAS.range_in_unit))
         for i, j in self.graph.offset_keys:
             self.declare_parameter(
                 f'phase_offset_deg.{i}.{j}', defaults[f'phase_offset_deg.{i}.{j}'],
-                _float_desc(f'phase offset Delta_ij by which {i} leads {j} [deg] (Eq. 2)',
+                float_range(f'phase offset Delta_ij by which {i} leads {j} [deg] (Eq. 2)',
                             *contract.OFFSET.range_in_unit))
         flat = {n: self.get_parameter(n).value for n in self._cpg_names}
         params = from_flat(flat, self.graph, CpgParameters.defaults(self.graph))
@@ -772,27 +749,7 @@ class CpgNetworkNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CpgNetworkNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        # Invalid configuration at start-up (parameter file, network file).
-        print(f'cpg_network_node: invalid configuration: {exc}', flush=True)
-        raise SystemExit(2)
-    except Exception:  # noqa: BLE001
-        # SIGTERM shuts the context down; rclpy may then fail inside spin() with an
-        # RCLError instead of ExternalShutdownException. Only then is it benign.
-        if node is None or rclpy.ok(context=node.context):
-            raise
-    finally:
-        if node is not None:
-            print('published_counts ' + json.dumps(node.published_counts), flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run(CpgNetworkNode, 'cpg_network_node', args)
 
 
 if __name__ == '__main__':
