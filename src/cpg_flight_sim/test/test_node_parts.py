@@ -282,3 +282,16 @@ def test_tick_due():
     assert tick_due(5.0, None, 0.001) == 5.0
     assert tick_due(5.0, 400_000, 0.001) == pytest.approx(5.0 - 0.0006)
     assert tick_due(5.0, 2_000_000, 0.001) == 5.0        # never later than now
+
+
+def test_the_parts_import_no_rclpy():
+    import subprocess
+    import sys
+    code = ('import sys\n'
+            'import cpg_flight_sim.node_params, cpg_flight_sim.command_intake, '
+            'cpg_flight_sim.lockstep, cpg_flight_sim.realtime, cpg_flight_sim.stepping, '
+            'cpg_flight_sim.messages\n'
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))\n")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == '[]', out.stdout
