@@ -1,7 +1,9 @@
 """`cpg_network_node`: the CPG network (Eq. 1-3, Section II.B) as a ROS 2 node.
 
-Thin: it declares the parameters, converts messages to `CpgParameters` at the edge,
-keeps time and publishes; the dynamics are `network.CpgNetwork`.
+Thin: it keeps time (clock or lockstep pacing) and wires the rest; the dynamics are
+`network.CpgNetwork`. `node_params` declares the parameters and reads the network from
+them; `messages` checks a CpgParameters message into the core's parameters at the edge
+(`params_from_msg`) and builds the messages the node publishes.
 
 Topics (relative names):
 
@@ -59,12 +61,11 @@ import rclpy
 from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
 from cpg_interfaces.msg import CpgState
 from cpg_node_common.clock_guard import guard_clock
-from cpg_node_common.contract import check_size, check_text, Refusals, Refused
-from cpg_node_common.descriptors import described, float_range, int_range
+from cpg_node_common.contract import Refusals, Refused
 from cpg_node_common.node_main import run
 from cpg_node_common.param_guard import guard_on_set, guard_post_set
 from cpg_node_common.publications import count_publications
-from cpg_node_common.stamps import ns_to_stamp, stamp_to_ns
+from cpg_node_common.stamps import stamp_to_ns
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -73,12 +74,10 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
-from . import contract
-from .graph import BUILTIN_GRAPHS
-from .network import (CpgParameters, NetworkConfig, SCALAR_NAMES, check_step_size, from_flat,
-                      to_flat)
+from . import contract, messages, node_params
+from .network import CpgParameters, check_step_size, from_flat
 
 NODE_NAME = 'cpg_network'
 PARAMETERS_TOPIC = 'cpg_parameters'
@@ -92,172 +91,19 @@ LOCKSTEP_DECIMATION = ('publish_decimation is 1 in lockstep pacing and cannot ch
                        'to publish every n-th step')
 
 
-SCALAR_DESCRIPTORS = {n: (text, lo, hi) for n, (text, lo, hi, _) in contract.SCALARS.items()}
-
-
-def params_from_msg(msg, base: CpgParameters, graph) -> CpgParameters:
-    """A CpgParameters message on top of `base`, checked against the edge's contract
-    (`contract.CPG_PARAMETERS`); :class:`Refused` (the whole set) if anything is invalid.
-
-    Sizes first (before any value is read), then names, then every value's range; scalars
-    are always taken from the message; empty arrays leave the values unchanged.
-    """
-    n_names, n_lead, n_follow, n_off = (len(msg.joint_names), len(msg.phase_leaders),
-                                        len(msg.phase_followers), len(msg.phase_offsets_rad))
-    for label, n, most in (('joint_names', n_names, contract.MAX_NAMES),
-                           ('amplitudes_rad', len(msg.amplitudes_rad), contract.MAX_NAMES),
-                           ('biases_rad', len(msg.biases_rad), contract.MAX_NAMES),
-                           ('phase_leaders', n_lead, contract.MAX_OFFSETS),
-                           ('phase_followers', n_follow, contract.MAX_OFFSETS),
-                           ('phase_offsets_rad', n_off, contract.MAX_OFFSETS)):
-        reason = check_size(label, n, most)
-        if reason:
-            raise Refused('oversized', reason)
-    reason = check_text('header.frame_id', msg.header.frame_id, contract.MAX_TEXT)
-    if reason:
-        raise Refused('oversized', reason)
-    for label in ('joint_names', 'phase_leaders', 'phase_followers'):
-        for n in getattr(msg, label):
-            reason = check_text(f'a name in {label}', n, contract.MAX_TEXT)
-            if reason:
-                raise Refused('bad_names', reason)
-    names = [str(n) for n in msg.joint_names]
-    amps = list(msg.amplitudes_rad)
-    biases = list(msg.biases_rad)
-    if len(set(names)) != len(names):
-        raise Refused('bad_names', f'joint_names repeats a joint: {names}')
-    for label, arr in (('amplitudes_rad', amps), ('biases_rad', biases)):
-        if arr and len(arr) != len(names):
-            raise Refused('bad_names', f'{label} has {len(arr)} values for {len(names)} '
-                          'joint_names; give one per joint name, or none to leave them '
-                          'unchanged')
-    unknown = [n for n in names if n not in graph.joints]
-    if unknown:
-        raise Refused('bad_names', f'unknown joint names {unknown}; this node has '
-                      f'{list(graph.joints)}')
-    leaders = [str(n) for n in msg.phase_leaders]
-    followers = [str(n) for n in msg.phase_followers]
-    offsets = list(msg.phase_offsets_rad)
-    if not (len(leaders) == len(followers) == len(offsets)):
-        raise Refused('bad_names', f'phase_leaders ({len(leaders)}), phase_followers '
-                      f'({len(followers)}) and phase_offsets_rad ({len(offsets)}) must have '
-                      'equal lengths')
-    for n in leaders + followers:
-        if n not in graph.joints:
-            raise Refused('bad_names', f'phase offset names unknown joint {n!r}; this node '
-                          f'has {list(graph.joints)}')
-    for f in SCALAR_NAMES:
-        contract.SCALAR_RULES[f].require(getattr(msg, f))
-    contract.AMPLITUDE.require_all(amps, names)
-    contract.BIAS.require_all(biases, names)
-    contract.OFFSET.require_all(offsets, [f'{a}.{b}' for a, b in zip(leaders, followers)])
-    contract.PERIOD.require(msg.period_s)
-    changes = {f: float(getattr(msg, f)) for f in SCALAR_NAMES}
-    if amps:
-        changes['amplitudes_rad'] = dict(zip(names, amps))
-    if biases:
-        changes['biases_rad'] = dict(zip(names, biases))
-    if offsets:
-        pairs = list(zip(leaders, followers))
-        if len(set(pairs)) != len(pairs):
-            raise Refused('bad_names', 'a phase offset pair is given twice')
-        both = sorted({tuple(sorted(pq)) for pq in pairs if (pq[1], pq[0]) in set(pairs)})
-        if both:
-            raise Refused('bad_names', f'phase offset pairs given both ways: {both}; give '
-                          'each pair once, in one orientation')
-        changes['phase_offsets_rad'] = dict(zip(pairs, offsets))
-    try:
-        p = base.updated(**changes)
-        p.validate_for(graph)
-    except (ValueError, TypeError) as exc:
-        raise Refused('bad_names', str(exc)) from None
-    return p
-
-
 class CpgNetworkNode(Node):
     """The node; see the module docstring. kwargs go to rclpy's Node (context, overrides)."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         log = self.get_logger()
-        # -- structure (read-only) -----------------------------------------------------
-        self.declare_parameter('network_file', '', described(
-            'network YAML (graph and per-joint patterns, see cpg_network.network.NetworkConfig);'
-            ' empty: the builtin `graph` with identity patterns', read_only=True))
-        self.declare_parameter('graph', 'configuration_a', described(
-            f'builtin graph when network_file is empty: {sorted(BUILTIN_GRAPHS)}',
-            read_only=True))
-        self.declare_parameter('seed', 0, int_range(
-            'initial oscillator state: -1 = on the synchronized limit cycle; otherwise random '
-            'from numpy.random.default_rng(seed)', -1, 2 ** 31 - 1, read_only=True))
-        self.declare_parameter('step_size_s', 0.001, float_range(
-            'fixed RK4 step of the CPG [s]', 1e-5, 0.02, read_only=True))
-        self.declare_parameter('pacing', 'clock', described(
-            "'clock': timer on the node clock (use_sim_time follows /clock); 'lockstep': run "
-            'ahead to the horizon promised by the last cpg_parameters set, then wait',
-            read_only=True))
-        # -- run-time options ------------------------------------------------------------
-        self.declare_parameter('publish_decimation', 1, int_range(
-            'publish joint_commands every n-th CPG step (clock pacing; 1 in lockstep, read-only '
-            'there)', 1, 1000))
-        self.declare_parameter('lockstep_trajectory', False, described(
-            'lockstep: publish each stretch as one joint_trajectory message '
-            '(points with positions and velocities, interpolated by the simulator) instead '
-            'of a joint_commands JointState per step', read_only=True))
-        self.declare_parameter('state_decimation', 10, int_range(
-            'publish cpg_state every n-th CPG step', 1, 100000))
-        self.declare_parameter('wait_for_parameters', False, described(
-            'publish nothing before the first cpg_parameters set'))
-        self.declare_parameter('input_timeout_s', 1.0, float_range(
-            'wall-clock wait for cpg_parameters (lockstep) before reporting it on /diagnostics '
-            'and going on with the last parameters [s]', 0.01, 3600.0))
-        self.declare_parameter('clock_timer_period_s', 0.0, float_range(
-            "period of the clock-pacing timer [s]; each firing integrates up to the clock's "
-            'time. 0: one CPG step times publish_decimation (the default; lowest latency). '
-            'Larger values save CPU (each rclpy timer wake costs a few hundred us) at the '
-            'cost of delivering commands in bursts', 0.0, 0.1, read_only=True))
-        self.declare_parameter('diagnostics_period_s', 1.0, float_range(
-            'period of the /diagnostics status (wall clock) [s]', 0.05, 60.0))
-        self.declare_parameter('max_parameters_lead_s', 1.0, float_range(
-            'a cpg_parameters set stamped more than this ahead of the CPG\'s own time '
-            '(lockstep) or of the node clock (clock pacing) is refused (stamp_ahead) [s]',
-            0.01, 3600.0))
-
-        network_file = self.get_parameter('network_file').value
-        graph_name = self.get_parameter('graph').value
-        if network_file:
-            cfg = NetworkConfig.from_yaml(network_file)
-        else:
-            if graph_name not in BUILTIN_GRAPHS:
-                raise ValueError(f'graph = {graph_name!r}: unknown; accepted: '
-                                 f'{sorted(BUILTIN_GRAPHS)}')
-            cfg = NetworkConfig(BUILTIN_GRAPHS[graph_name]())
+        node_params.declare_options(self)
+        cfg = node_params.network_config(self)      # ValueError: a bad network or pacing
         self.graph = cfg.graph
         pacing = self.get_parameter('pacing').value
-        if pacing not in ('clock', 'lockstep'):
-            raise ValueError(f"pacing = {pacing!r}: accepted 'clock' or 'lockstep'")
         self.pacing = pacing
 
-        # -- CPG parameters ----------------------------------------------------------------
-        defaults = to_flat(CpgParameters.defaults(self.graph), self.graph)
-        self._cpg_names = set(defaults)
-        for name in SCALAR_NAMES:
-            text, lo, hi = SCALAR_DESCRIPTORS[name]
-            self.declare_parameter(name, defaults[name], float_range(text, lo, hi))
-        for j in self.graph.joints:
-            self.declare_parameter(f'amplitude_deg.{j}', defaults[f'amplitude_deg.{j}'],
-                                   float_range(f'oscillation amplitude rho of {j} [deg], > 0',
-                                               *contract.AMPLITUDE.range_in_unit))
-            self.declare_parameter(f'bias_deg.{j}', defaults[f'bias_deg.{j}'],
-                                   float_range(f'bias a of {j} [deg]',
-                                               *contract.BIAS.range_in_unit))
-        for i, j in self.graph.offset_keys:
-            self.declare_parameter(
-                f'phase_offset_deg.{i}.{j}', defaults[f'phase_offset_deg.{i}.{j}'],
-                float_range(f'phase offset Delta_ij by which {i} leads {j} [deg] (Eq. 2)',
-                            *contract.OFFSET.range_in_unit))
-        flat = {n: self.get_parameter(n).value for n in self._cpg_names}
-        params = from_flat(flat, self.graph, CpgParameters.defaults(self.graph))
+        self._cpg_names, params = node_params.declare_cpg(self, self.graph)
         self._h_ns = int(round(self.get_parameter('step_size_s').value * 1e9))
         self._h = self._h_ns * 1e-9
         check_step_size(params, self.graph, self._h)
@@ -445,7 +291,7 @@ class CpgNetworkNode(Node):
             self.stats['repeated_cpg_parameters'] += 1
             return
         try:
-            p = params_from_msg(msg, self._latest, self.graph)
+            p = messages.params_from_msg(msg, self._latest, self.graph)
             try:
                 check_step_size(p, self.graph, self._h)
             except ValueError as exc:
@@ -515,11 +361,7 @@ class CpgNetworkNode(Node):
             pos, vel = self.network.outputs()
         t_ns = self._t_ns
         if self._k % self._pub_decim == 0:
-            msg = JointState()
-            msg.header.stamp = ns_to_stamp(t_ns)
-            msg.name = self._joint_names
-            msg.position = pos.tolist()
-            msg.velocity = vel.tolist()
+            msg = messages.joint_state(t_ns, self._joint_names, pos, vel)
             self._pub_cmd.publish(msg)
             if len(self._period_msgs) < LOCKSTEP_CHUNK_STEPS * 2:
                 self._period_msgs.append((self._pub_cmd, msg))
@@ -557,19 +399,7 @@ class CpgNetworkNode(Node):
                 # Not published; the stretch again from the last good parameters.
                 self._core_failed(f'CPG stretch at t = {t_ns * 1e-9:.6f} s failed: {exc}')
                 pos, vel = self.network.run(n, self._h)
-            msg = JointTrajectory()
-            msg.header.stamp = ns_to_stamp(t_ns)
-            msg.joint_names = self._joint_names
-            points = []
-            for i in range(n + 1):
-                pt = JointTrajectoryPoint()
-                pt.positions = pos[i].tolist()
-                pt.velocities = vel[i].tolist()
-                sec, nsec = divmod(i * self._h_ns, 1_000_000_000)
-                pt.time_from_start.sec = int(sec)
-                pt.time_from_start.nanosec = int(nsec)
-                points.append(pt)
-            msg.points = points
+            msg = messages.joint_trajectory(t_ns, self._joint_names, pos, vel, self._h_ns)
             # The state at the stretch's start goes out before the stretch: a controller
             # that places its wingbeat section by the CPG's phase has it when the odometry
             # this stretch leads to arrives.
@@ -587,21 +417,8 @@ class CpgNetworkNode(Node):
         if state is None:
             state = (self.network.state, self.network.parameters,
                      self.network.sync_errors(), self.network.offsets_in_force)
-        x, p, sync, offsets = state
-        msg = CpgState()
-        msg.header.stamp = ns_to_stamp(t_ns)
-        msg.frequency_hz = p.frequency_hz
-        msg.sigma = p.sigma
-        msg.joint_names = self._joint_names
-        msg.x = x[:, 0].tolist()
-        msg.v = x[:, 1].tolist()
-        msg.position_rad = pos.tolist()
-        msg.velocity_rad_s = vel.tolist()
-        msg.edge_leaders = self._edge_leaders
-        msg.edge_followers = self._edge_followers
-        msg.sync_errors_rad = sync.tolist()
-        msg.edge_offsets_rad = offsets.tolist()
-        self._pub_state.publish(msg)
+        self._pub_state.publish(messages.cpg_state(t_ns, self._joint_names, self._edge_leaders,
+                                                   self._edge_followers, pos, vel, state))
 
     def _apply_queued(self) -> None:
         while self._queue and self._queue[0][0] <= self._t_ns:
