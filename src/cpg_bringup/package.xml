@@ -12,6 +12,7 @@
   <exec_depend>cpg_flight_sim</exec_depend>
   <exec_depend>cpg_controller</exec_depend>
   <exec_depend>cpg_interfaces</exec_depend>
+  <exec_depend>cpg_node_common</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from cpg_node_common import rep103
 import numpy as np
 
 
@@ -111,8 +112,10 @@ class FlightLog:
 
 
 # -- from a recording -------------------------------------------------------------------
-_R_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-_R_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+# The REP-103 changes of axes (cpg_node_common.rep103) as matrices: a recording's columns
+# turn back to NED/FRD as arrays (and its attitudes as matrices).
+_R_NED_ENU = rep103.R_NED_ENU
+_R_FLU_FRD = rep103.R_FLU_FRD
 
 
 def _vec(table, prefix: str) -> np.ndarray:
