@@ -442,8 +442,12 @@ def test_flood_at_10x_is_refused_and_counted(tmp_path, clean_flight):
     taken = int(kv['rejected_total'])
     assert 0.5 * total < taken <= total
     # The flight goes on while the status is read: the command for the step in hand may
-    # be accepted already.
-    assert int(kv['steps']) <= int(kv['accepted']) <= int(kv['steps']) + 1
+    # be accepted already; and when a wait makes the CPG send a period's commands again,
+    # the one stamped at the command in force counts as accepted once more (on a loaded
+    # machine, a few per thousand steps). None of the flood's is: they are all counted as
+    # another writer's below.
+    steps = int(kv['steps'])
+    assert steps <= int(kv['accepted']) <= steps + 1 + steps // 100
     assert int(kv['other_writer']) == taken
     assert kv['second_writer'] == 'True' and '/fault_probe' in kv['writer_names']
     assert kv['terminal_event'] == ''
