@@ -7,10 +7,10 @@ averages are the setpoint, with the right flap at the section phase at the secti
 
     z = F(z, c, c),  mean |v| = V,  altitude rate = h,  heading rate = r,  phase(z) = phi_s
 
-(`BeatMap`, the closed loop over one beat with the controller's own per-beat law). Five
-inputs for three targets leave two free: the lateral channels are chosen of least norm
-(a penalty eps * |c_lateral| beside the equations, Gauss-Newton), which makes the solution
-unique and the table smooth. Each orbit then gets its LQR gain (`beat_lqr.lqr_gain`,
+(`CorrectionBeatMap`, the closed loop over one beat with the controller's own per-beat
+law). Five inputs for three targets leave two free: the lateral channels are chosen of
+least norm (a penalty eps * |c_lateral| beside the equations, Gauss-Newton), which makes
+the solution unique and the table smooth. Each orbit then gets its LQR gain (`beat_lqr.lqr_gain`,
 five inputs) and its body-feedback multipliers; a point is valid when the orbit is found
 (residual < 2e-3), every |mu| < 1 and the corrections stay inside the controller's
 limits. Along each (V, h), turn rates are reached by continuation from the straight
@@ -39,11 +39,13 @@ from cpg_controller.controller import BEAT_CHANNELS, BEAT_STATES, ControllerSett
 from cpg_controller.envelope import Envelope
 from cpg_flight_sim.simulator import euler_from_state
 
-from ..stability.loop_map import ALTITUDE_M
-from .beat_lqr import BeatMap, flap_phase, lqr_gain
+from ..command_line import workspace_root
+from ..orbits.loop_map import ALTITUDE_M
+from ..orbits.newton import fd_jacobian
+from .beat_lqr import CorrectionBeatMap, flap_phase, lqr_gain
 
-CONFIG = pathlib.Path(__file__).resolve().parents[4] / 'config'
-DEFAULT_OUT = CONFIG / 'envelope.npz'
+# The table is data of the workspace's config/ (committed), written there.
+DEFAULT_OUT = workspace_root() / 'config' / 'envelope.npz'
 
 # The design settings over config/flight_controller.yaml: the main flight's per-beat
 # settings (its CPG ramp, Delta_0 the mean Delta_32 of its Eq. 19 orbit), per-tick laws
@@ -67,8 +69,8 @@ QUICK = dict(airspeed=(5.3, 6.0), climb=(0.0, 0.6), turn_deg=(0.0, 90.0))
 
 
 def _file_settings() -> ControllerSettings:
-    from ..main_job import controller_settings_from_params_file
-    return controller_settings_from_params_file(CONFIG / 'flight_controller.yaml')
+    from ..loop_config import controller_settings
+    return controller_settings()
 
 
 def start_settings() -> ControllerSettings:
@@ -80,9 +82,9 @@ def design_settings() -> ControllerSettings:
     return ControllerSettings.from_mapping(DESIGN, base=_file_settings())
 
 
-class EnvelopeMap(BeatMap):
-    """BeatMap that also measures the beat's averages: mean |v| over its control ticks,
-    altitude rate, heading rate (NED, right turn positive)."""
+class EnvelopeMap(CorrectionBeatMap):
+    """CorrectionBeatMap that also measures the beat's averages: mean |v| over its control
+    ticks, altitude rate, heading rate (NED, right turn positive)."""
 
     def __call__(self, z, c_prev, c) -> np.ndarray:
         try:
@@ -94,14 +96,7 @@ class EnvelopeMap(BeatMap):
     def _beat(self, z, c_prev, c) -> np.ndarray:
         P = self.map
         loop = P.loop
-        from .beat_lqr import _Injected, _channels
-
-        def controller(target):
-            ctl = _Injected(P.settings, loop.options.control_period_s, target)
-            ctl.state.beat_target = _channels(c_prev)
-            ctl.state.cpg_phase = P.settings.beat_section_phase
-            return ctl
-        P._load(z, controller=controller(c), primer=controller(c_prev))
+        self.load_section(z, c_prev, c)
         speed = 0.0
         for _ in range(P.ticks):
             speed += float(np.linalg.norm(loop.sim.state[3:6]))
@@ -125,14 +120,7 @@ def _orbit_samples(F: EnvelopeMap, z, c, ticks_each_side: int = 1):
     """y*(phase) around the section (see EnvelopeMap.samples), phases relative to it."""
     P = F.map
     loop = P.loop
-    from .beat_lqr import _Injected, _channels
-
-    def ctl():
-        k = _Injected(P.settings, loop.options.control_period_s, c)
-        k.state.beat_target = _channels(c)
-        k.state.cpg_phase = P.settings.beat_section_phase
-        return k
-    P._load(z, controller=ctl(), primer=ctl())
+    F.load_section(z, c, c)
     ys, phases = [], []
     unwrapped, at_section = 0.0, None
     for k in range(P.ticks + ticks_each_side):
@@ -202,11 +190,7 @@ def solve_orbit(F: EnvelopeMap, x0: np.ndarray, target, iters: int = 15,
             return x, math.inf
         if np.max(np.abs(f)) < tol:
             break
-        J = np.empty((f.size, x.size))
-        for j in range(x.size):
-            dx = np.zeros(x.size)
-            dx[j] = eps[j]
-            J[:, j] = (resid(x + dx) - f) / eps[j]
+        J = fd_jacobian(resid, x, f, eps)
         # Levenberg-Marquardt: the damping mu grows until the step lowers the merit.
         m0 = merit(f, x)
         for _ in range(10):
@@ -238,7 +222,7 @@ def linear_section_model(F: EnvelopeMap, z, c):
     the gradient of the flap phase, a deviation dz is slid along the orbit to the
     section, Pi dz = dz - v (e . dz). On (Pi A, Pi B_prev, Pi B) the phase's multiplier
     is 0 instead of 1."""
-    from ..stability.floquet import monodromy
+    from ..orbits.floquet import monodromy
     n, m = z.size, c.size
     A = monodromy(lambda x: F(x, c, c), z, F.map.default_eps())
     w, V = np.linalg.eig(A)
@@ -249,11 +233,7 @@ def linear_section_model(F: EnvelopeMap, z, c):
     e[BEAT_STATES + 1] = z[BEAT_STATES] / rho2
     v = v / (e @ v)
     Pi = np.eye(n) - np.outer(v, e)
-    h = 1e-4
-    b_prev = np.column_stack([(F(z, c + d, c) - F(z, c - d, c)) / (2 * h)
-                              for d in np.eye(m) * h])
-    b_now = np.column_stack([(F(z, c, c + d) - F(z, c, c - d)) / (2 * h)
-                             for d in np.eye(m) * h])
+    b_prev, b_now = F.input_jacobians(z, c)
     Aa = np.block([[Pi @ A, Pi @ b_prev], [np.zeros((m, n + m))]])
     Ba = np.vstack([Pi @ b_now, np.eye(m)])
     return Aa, Ba

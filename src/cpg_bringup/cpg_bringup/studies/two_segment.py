@@ -30,7 +30,7 @@ deepest fold (largest rho_f) among those with radius < 1. The same fold is then
 flown near level (NEAR_LEVEL: less flap amplitude, a stiffer Eq. 19 loop): its
 multipliers, 30-s flights with roll kicks, Fig. 10 (two_segment_wingtip_level.png).
 
-Run:  python -m cpg_bringup.stability.two_segment --out DIR [--workers 2] [--maxfev 40]
+Run:  python -m cpg_bringup.studies.two_segment --out DIR [--workers 2] [--maxfev 40]
 """
 from __future__ import annotations
 
@@ -48,9 +48,9 @@ from cpg_flight_sim.params import (JOINT_NAMES_TWO_SEGMENT, default_vehicle_conf
 from cpg_network.graph import two_segment_wing
 from cpg_network.network import CpgNetwork, CpgParameters
 
-from ..analysis.sweep import run_sweep, use_scheduler
+from ..sweep import run_sweep, use_scheduler
 from ..closed_loop import ClosedLoop, LoopOptions
-from .loop_map import LoopMap
+from ..orbits.loop_map import LoopMap
 
 VERSION = 'two-seg-1'
 FOLDS = ('right_wing_fold', 'left_wing_fold')
@@ -95,10 +95,7 @@ def jointed_map(settings, fold_amp_deg, fold_offset_deg, vehicle=None) -> LoopMa
     vehicle = vehicle or jointed_vehicle()
     P = LoopMap(settings, vehicle=vehicle)
     net = jointed_network(fold_amp_deg, fold_offset_deg, settings.frequency_hz)
-    P.loop = JointedLoop(settings=P.loop.base_settings, vehicle=vehicle, network=net)
-    P.graph = net.graph
-    P.n_cpg = 2 * len(P.graph.joints)
-    P.size = 8 + P.n_cpg
+    P.use_loop(JointedLoop(settings=P.loop.base_settings, vehicle=vehicle, network=net))
     return P
 
 
@@ -186,7 +183,7 @@ def design_lateral(settings, fold_amp_deg, fold_offset_deg, maxfev=40, log=print
     return best, r, r0
 
 
-def fly(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0, roll0_deg=10.0):
+def fly_jointed_wing(settings, fold_amp_deg, fold_offset_deg, duration_s=30.0, roll0_deg=10.0):
     """The 30-s in-process flight of the jointed wing: vehicle.yaml's initial state with
     `roll0_deg` of roll (a lateral kick: straight flight alone stays exactly symmetric),
     flapping from t = 0. Returns (FlightLog, summary dict)."""
@@ -355,7 +352,7 @@ def main(argv=None):
               flush=True)
         if kick == 5.0:
             log = lg
-    _, summary = fly(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration, 0.0)
+    _, summary = fly_jointed_wing(s, best['fold_amp_deg'], best['fold_offset_deg'], a.duration, 0.0)
     report['flight_from_launch'] = summary
     print('flight from the vehicle.yaml launch state:', _fmt(summary), flush=True)
     log.save_npz(str(out / 'two_segment_flight.npz'))

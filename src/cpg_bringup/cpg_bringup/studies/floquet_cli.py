@@ -1,10 +1,10 @@
 """Floquet multipliers of periodic flapping flight: across trim speeds or a gain, with a check.
 
-    python -m cpg_bringup.stability.floquet_cli [--trim runs/trim/trim.json | --speeds 5 6 7]
-    python -m cpg_bringup.stability.floquet_cli --gain k_theta --values -2 -3 -4 [--speed 6]
+    python -m cpg_bringup.studies.floquet_cli [--trim runs/trim/trim.json | --speeds 5 6 7]
+    python -m cpg_bringup.studies.floquet_cli --gain k_theta --values -2 -3 -4 [--speed 6]
 
 For each operating point the periodic orbit is found by shooting (the period an
-unknown, `cpg_bringup.trim.shoot`), the monodromy matrix of the one-wingbeat map
+unknown, `cpg_bringup.orbits.trim.shoot`), the monodromy matrix of the one-wingbeat map
 by central differences, and its eigenvalues, the Floquet multipliers. The trivial
 multiplier (a shift along the orbit) is, among the multipliers within 0.02 of 1,
 the one whose eigenvector lies closest to the flow; it is dropped from |mu|max.
@@ -15,7 +15,7 @@ beat, rate = (|dz_N| / |dz_0|)^(1/N); it must agree with |mu|max within 10 %.
 The rate in the mode's own coordinates (V^-1 dz, exact for a complex pair) is
 printed too.
 
-The Appendix A model (stability/appendix_a.py), with the full vehicle's mass, I_yy,
+The Appendix A model (orbits/appendix_a.py), with the full vehicle's mass, I_yy,
 wing, root offset and c.p., the same gains and lead-lag phase Delta = Delta_21 +
 Delta_0 - K theta - K_q q, in two variants ('vehicle': with the stroke-plane angle,
 c_m0, rotational lift, pitch damping and exact flow of the full model; 'printed':
@@ -40,11 +40,11 @@ import time
 import numpy as np
 from cpg_controller.controller import ControllerSettings
 
-from ..trim import BeatMap, default_settings, shoot, trim_settings, trim_table
-from . import appendix_a
-from .appendix_a import AppendixAParams
-from .floquet import monodromy
-from .loop_map import describe_multiplier
+from ..orbits.trim import TrimBeatMap, default_settings, shoot, trim_settings, trim_table
+from ..orbits import appendix_a
+from ..orbits.appendix_a import AppendixAParams
+from ..orbits.floquet import floquet
+from ..orbits.loop_map import describe_multiplier
 
 TOLERANCE = 0.10
 
@@ -58,13 +58,11 @@ def analyse_orbit(settings: ControllerSettings, z: np.ndarray, period: float,
                   check_beats: int = 10, size: float = 1e-3) -> dict:
     """Multipliers at the orbit (z, period) and the perturbation check."""
     def P_of(T):
-        return BeatMap(settings, period_s=T)
+        return TrimBeatMap(settings, period_s=T)
     P = P_of(period)
     eps = P.default_eps()
-    M = monodromy(P, z, eps, central=True)
-    mu, V = np.linalg.eig(M)
-    order = np.argsort(-np.abs(mu))
-    mu, V = mu[order], V[:, order]
+    fl = floquet(P, z, eps)
+    mu, V = fl.multipliers, fl.vectors
     flow = flow_direction(P_of, z, period)
     cosines = np.abs(np.conj(V).T @ flow) / (np.linalg.norm(V, axis=0) * np.linalg.norm(flow))
     # The trivial multiplier: among those within 0.02 of 1, the one along the flow
@@ -119,7 +117,7 @@ def appendix_a_multipliers(settings: ControllerSettings, period_s: float, z: np.
                            means: dict, vehicle=None, previous: dict | None = None) -> dict:
     """The Appendix A model's orbits next to the full model's orbit z (period_s, means).
 
-    Two variants (stability/appendix_a.py, docs/stability.md): 'vehicle', with the full
+    Two variants (orbits/appendix_a.py, docs/stability.md): 'vehicle', with the full
     vehicle's stroke-plane angle, c_m0, rotational lift, pitch damping and exact flow,
     and 'printed', the appendix as printed (sign erratum fixed). Both take the full
     model's mass, I_yy, wing, root offset, c.p., amplitudes, biases and gains, the
@@ -213,14 +211,11 @@ def operating_points(args, base: ControllerSettings, log):
 
 def orbit_for(settings, z0, T0, log, settle: int = 60):
     """Shoot the orbit; from the trim's orbit when known, else after settling."""
-    P = BeatMap(settings)
+    P = TrimBeatMap(settings)
     if z0 is None:
-        z = P.initial_guess(5.0)
-        for _ in range(settle):
-            zn = P(z)
-            if not np.all(np.isfinite(zn)):
-                return None
-            z = zn
+        z = P.settle(P.initial_guess(5.0), beats=settle)
+        if not np.all(np.isfinite(z)):
+            return None
     else:
         z = z0
     o = shoot(settings, z, T0)
@@ -309,7 +304,7 @@ def plot(results, xname, path) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--trim', help='trim.json from cpg_bringup.trim (its orbits are used)')
+    ap.add_argument('--trim', help='trim.json from cpg_bringup.orbits.trim (its orbits are used)')
     ap.add_argument('--speeds', type=float, nargs='+', help='trim these speeds first [m/s]')
     ap.add_argument('--gain', help='a ControllerSettings field to vary (SI units, rad)')
     ap.add_argument('--values', type=float, nargs='+', help='values of --gain')
