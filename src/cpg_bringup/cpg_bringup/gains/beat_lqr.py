@@ -53,90 +53,14 @@ import time
 import numpy as np
 import scipy.linalg
 
-from cpg_controller.controller import (BEAT_CHANNELS, BEAT_INPUTS, BEAT_STATES,
-                                       ControllerSettings, FlightController)
+from cpg_controller.controller import BEAT_INPUTS, BEAT_STATES, ControllerSettings
 
 from ..orbits.floquet import find_periodic_orbit, monodromy
 from ..orbits.newton import damped_newton
 from ..orbits.loop_map import LoopMap
+from .beat_scenario import path_timeline, scenario_with_per_beat_turn, settings_yaml
+from .correction_map import PER_TICK_LAWS, CorrectionBeatMap
 from .floquet_design import SLOW_TRIM, STRAIGHT_GAINS, beat_heading_rate, climb_rate, describe
-
-# The per-tick laws the per-beat design replaces (set to 0 / off unless --keep-laws).
-PER_TICK_LAWS = dict(k_theta=0.0, k_q=0.0, yaw_damping=False, roll_hold=False)
-
-
-class _Injected(FlightController):
-    """The controller with the section's target given (the map's input), not computed."""
-
-    def __init__(self, settings, period_s, target):
-        super().__init__(settings, period_s)
-        self._injected = _channels(target)
-
-    def _beat_target(self, vs, last):
-        return self._injected
-
-
-def _channels(c) -> np.ndarray:
-    """Corrections as the controller's BEAT_CHANNELS-vector (the channels not given: 0)."""
-    out = np.zeros(BEAT_CHANNELS)
-    c = np.asarray(c, float)
-    out[:c.size] = c
-    return out
-
-
-class CorrectionBeatMap:
-    """F(z, c_prev, c): one wingbeat of the closed loop from the section state z (LoopMap
-    coordinates), the corrections ramping from c_prev to c through the controller's own
-    per-beat law (the section at the map's first tick). (Not orbits.trim.TrimBeatMap, the
-    trims' map at any frequency.)"""
-
-    def __init__(self, settings: ControllerSettings, vehicle=None):
-        self.map = LoopMap(settings.replace(beat_feedback=True), vehicle=vehicle)
-        self.size = self.map.size
-
-    @property
-    def settings(self) -> ControllerSettings:
-        return self.map.settings
-
-    def load_section(self, z, c_prev, c) -> None:
-        """The loop at the section state z, its controller given c as this beat's target
-        after c_prev (the offsets in force at the section: those of c_prev)."""
-        P = self.map
-
-        def controller(target):
-            ctl = _Injected(P.settings, P.loop.options.control_period_s, target)
-            ctl.state.beat_target = _channels(c_prev)
-            # The phase estimate on the section at the first tick.
-            ctl.state.cpg_phase = P.settings.beat_section_phase
-            return ctl
-        P._load(z, controller=controller(c), primer=controller(c_prev))
-
-    def input_jacobians(self, z, c, h: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
-        """(dF/dc_prev, dF/dc) at (z, c, c) by central differences of step h."""
-        m = np.size(c)
-        b_prev = np.column_stack([(self(z, c + d, c) - self(z, c - d, c)) / (2 * h)
-                                  for d in np.eye(m) * h])
-        b_now = np.column_stack([(self(z, c, c + d) - self(z, c, c - d)) / (2 * h)
-                                 for d in np.eye(m) * h])
-        return b_prev, b_now
-
-    def __call__(self, z, c_prev, c) -> np.ndarray:
-        P = self.map
-        loop = P.loop
-        self.load_section(z, c_prev, c)
-        for _ in range(P.ticks):
-            loop.step_tick()
-            if loop.event is not None:
-                return np.full(P.size, np.nan)
-        return P._read()
-
-    def potentials(self) -> np.ndarray:
-        """Phase potentials of the last command's offsets, per CPG joint [rad]."""
-        P = self.map
-        cpg = P.loop.cpg
-        offs = cpg.parameters.validate_for(cpg.graph)
-        return cpg.graph.potentials(offs)
-
 
 @dataclasses.dataclass
 class Design:
@@ -393,107 +317,6 @@ def calibrated_design(start: ControllerSettings, scenario_file, until_s: float, 
     own = d.settings.beat_section_phase
     d.settings = d.settings.replace(beat_section_phase=found['phase'] - found['err'])
     return d, found['phase'], d.settings.beat_section_phase - own
-
-
-def _vec(values) -> str:
-    return '[' + ', '.join('%.9g' % (v if abs(v) > 1e-9 else 0.0) for v in values) + ']'
-
-
-def _gain(values, indent: str) -> str:
-    k = np.asarray(values).reshape(BEAT_INPUTS, -1)
-    return '[' + (',\n' + indent).join(', '.join('%.9g' % v for v in row) for row in k) + ']'
-
-
-GAIN_COMMENT = ('# K: rows delta0, asym, lead_lag_diff, lead_lag_phase_diff; columns u v w '
-                'roll pitch p q r, then the last beat\'s 4 corrections')
-
-
-def settings_yaml(d: Design) -> str:
-    """The designed settings as a scenario `settings:` block (people's units)."""
-    s = d.settings
-    lines = ['  frequency_hz: %r' % s.frequency_hz, '  hold_frequency: true',
-             '  delta0_deg: %.6f' % math.degrees(s.delta0)]
-    for k in ('k_theta', 'k_q'):
-        lines.append(f'  {k}: {getattr(s, k)!r}')
-    lines += [f'  yaw_damping: {str(s.yaw_damping).lower()}',
-              f'  roll_hold: {str(s.roll_hold).lower()}', '  beat_feedback: true',
-              '  beat_section_phase_deg: %.6f' % math.degrees(s.beat_section_phase),
-              '  beat_rate_limit_deg: %.6f' % math.degrees(s.beat_rate_limit),
-              '  beat_input_limit_deg: %.6f' % math.degrees(s.beat_input_limit),
-              '  beat_state_ref: ' + _vec(s.beat_state_ref),
-              '  beat_input_ref: ' + _vec(s.beat_input_ref),
-              '  ' + GAIN_COMMENT,
-              '  beat_gain: ' + _gain(s.beat_gain, ' ' * 14)]
-    return '\n'.join(lines) + '\n'
-
-
-def path_timeline(path: list, t0: float, step_s: float, label: str) -> str:
-    """Scenario timeline events that move (y*, c*, K, section) along `path`, one waypoint
-    per `step_s`, each ramped (gain scheduling)."""
-    lines = []
-    for i, wp in enumerate(path):
-        lines.append(f'  - t: {t0 + i * step_s:.4g}' + (f'\n    label: {label}' if i == 0 else ''))
-        lines.append(f'    ramp_s: {step_s:g}')
-        lines.append('    set:')
-        lines.append(f'      beat_state_ref: {_vec(wp.z_star[:BEAT_STATES])}')
-        lines.append(f'      beat_input_ref: {_vec(wp.c_star)}')
-        lines.append('      beat_section_phase_deg: %.6f' % math.degrees(wp.section))
-        lines.append(f'      beat_gain: {_gain(wp.gain, " " * 18)}')
-    return '\n'.join(lines) + '\n'
-
-
-def handover_events(t: float, delta0: float, also: dict | None = None) -> str:
-    """Timeline events that hand a flight from the per-tick laws over to per-beat feedback:
-    on at t, the per-tick gains ramped out over 5 beats (a switch would jump the offsets by
-    up to 30 deg), Delta_0 to the constant-offset orbit's. `also`: settings the design was
-    made with (`--set`), switched at t too, so that the flight flies the designed loop."""
-    extra = ''.join(f', {k}: {v}' for k, v in (also or {}).items())
-    return (f'  - {{t: {t:g}, label: per-beat feedback, set: {{beat_feedback: true{extra}}}}}\n'
-            f'  - {{t: {t:g}, ramp_s: 0.55, set: {{k_theta: 0.0, k_q: 0.0, delta0_deg: '
-            f'{math.degrees(delta0):.6f}, k_r: 0.0, k_phi: 0.0, k_p: 0.0, k_asym_phi: 0.0, '
-            f'k_asym_p: 0.0}}}}\n'
-            f'  - {{t: {t + 0.55:g}, set: {{yaw_damping: false, roll_hold: false}}}}\n')
-
-
-def scenario_with_per_beat_turn(base_file, name: str, handover_s: float, cut_s: float,
-                                d: Design, turn_events: str, command: str,
-                                handover_set: dict | None = None,
-                                base_set: dict | None = None,
-                                command_path: str | None = None) -> str:
-    """A scenario file's text: `base_file`'s initial state, settings (updated by
-    `base_set`) and events before cut_s, the per-beat settings of `d`, the handover at
-    handover_s (with the settings `handover_set`) and `turn_events`, flown on
-    `command_path` (the one it was designed on; None: the default)."""
-    import yaml
-    base = yaml.safe_load(pathlib.Path(base_file).read_text())
-    s = d.settings
-    lines = [f'# Generated by: {command}',
-             f'# From {pathlib.Path(base_file).name} up to {cut_s:g} s (its events before, '
-             f'per-tick laws), per-beat state feedback', f'# from {handover_s:g} s and the '
-             'turn and the way back as paths of constant-offset orbits, each with its LQR',
-             '# gain (docs/beat_feedback.md).',
-             f'name: {name}', f'duration_s: {float(base.get("duration_s", 30.0)):g}']
-    if command_path is not None:
-        lines.append(f'command_path: {command_path}')
-    if base.get('initial_state'):
-        lines.append(yaml.safe_dump({'initial_state': base['initial_state']},
-                                    default_flow_style=None, sort_keys=False).rstrip())
-    lines.append(yaml.safe_dump({'settings': dict(base.get('settings') or {},
-                                                  **(base_set or {}))},
-                                default_flow_style=False, sort_keys=False).rstrip())
-    lines += ['  # Per-beat feedback (on from the handover).',
-              '  beat_section_phase_deg: %.6f' % math.degrees(s.beat_section_phase),
-              '  beat_rate_limit_deg: %g' % math.degrees(s.beat_rate_limit),
-              '  beat_input_limit_deg: %g' % math.degrees(s.beat_input_limit),
-              '  beat_state_ref: ' + _vec(s.beat_state_ref),
-              '  beat_input_ref: ' + _vec(s.beat_input_ref),
-              '  ' + GAIN_COMMENT, '  beat_gain: ' + _gain(s.beat_gain, ' ' * 14), 'timeline:']
-    for ev in base.get('timeline') or []:
-        if float(ev['t']) < cut_s:
-            lines.append('  - ' + yaml.safe_dump(ev, default_flow_style=True,
-                                                 width=1000).strip())
-    return '\n'.join(lines) + '\n' + handover_events(handover_s, s.delta0, handover_set) \
-        + turn_events
 
 
 def flight_figure(log, path, handover_s: float = 4.0) -> float:
