@@ -238,6 +238,11 @@ class ControllerSettings:
     setpoint_phase_lock_gain: float = 0.5   # fraction of the section's phase error removed per beat
     setpoint_phase_lock_limit: float = 0.02  # largest relative frequency change for it
     setpoint_handover_s: float = 0.55  # per-tick laws out, design settings in, over this
+    setpoint_airspeed_jerk: float = 0.0    # reference filter: largest change of its rate [m/s^3]; 0: none
+    setpoint_climb_jerk: float = 0.0       # ... [m/s^3]; 0: none
+    setpoint_turn_jerk: float = 0.0        # ... [rad/s^3]; 0: none
+    setpoint_feedforward: float = 1.0      # gain on the envelope's sweep feedforward [-]; 0: off
+    setpoint_turn_governor: float = 0.0    # airspeed error [m/s] beyond which the turn sweep slows; 0: off
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -286,7 +291,9 @@ class ControllerSettings:
                      'beat_rate_limit', 'beat_input_limit', 'setpoint_integral_gain',
                      'setpoint_integral_limit', 'setpoint_capture_s',
                      'setpoint_integral_delay_s', 'setpoint_phase_lock_gain',
-                     'setpoint_phase_lock_limit'):
+                     'setpoint_phase_lock_limit', 'setpoint_airspeed_jerk',
+                     'setpoint_climb_jerk', 'setpoint_turn_jerk', 'setpoint_feedforward',
+                     'setpoint_turn_governor'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
         for name in ('setpoint_airspeed_accel', 'setpoint_climb_accel', 'setpoint_turn_accel',
@@ -323,7 +330,7 @@ ANGLE_FIELDS = frozenset({
     'delta_nominal', 'delta0', 'theta_ref', 'delta32_limit', 'asym_delta', 'roll_ref',
     'lead_lag_diff_limit', 'glide_theta_ref', 'glide_gamma_ref', 'glide_alpha_w_ref',
     'glide_bias_limit', 'beat_section_phase', 'beat_rate_limit', 'beat_input_limit',
-    'setpoint_turn_rate', 'setpoint_turn_accel',
+    'setpoint_turn_rate', 'setpoint_turn_accel', 'setpoint_turn_jerk',
 })
 
 

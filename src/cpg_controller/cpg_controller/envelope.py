@@ -10,7 +10,10 @@ constant per-beat corrections (cpg_bringup.gains.envelope computes them):
 * y*(phase) (n_phase x 8): the body state (u, v, w, roll, pitch, p, q, r) along the orbit
   at flap phases around the section, so the section tick may fall anywhere near it;
 * K (5 x 13): the per-beat LQR gain on (y - y*, c_{n-1} - c*) at the section;
-* the largest body-feedback Floquet multiplier |mu| (stable when < 1).
+* the largest body-feedback Floquet multiplier |mu| (stable when < 1);
+* M (5 x 3): the sweep feedforward, the corrections that fly a steady motion of the
+  setpoint through the table (per m/s/s of airspeed and of climb rate, per rad/s/s of
+  |turn rate|) [rad s^2/m, rad s^2/rad]; zeros in a table without it.
 
 Orbits are stored for right turns (NED heading rate >= 0, ENU r <= 0); a left turn is the
 mirror image: v, roll, p, r and the lateral corrections (d_asym, d_rho_ll, dDelta_32)
@@ -52,6 +55,9 @@ class Reference:
     y_ref: np.ndarray          # (n_phase, 8)
     gain: np.ndarray           # (5, 13)
     phases: np.ndarray         # (n_phase,) flap phase offsets from the section [rad]
+    # (5, 3) sweep feedforward: corrections [rad] per rate of the setpoint (airspeed
+    # [m/s^2], climb rate [m/s^2], turn rate ENU [rad/s^2]).
+    feedforward: np.ndarray | None = None
 
     def state_at(self, phase_offset: float) -> np.ndarray:
         """y* at a flap phase `phase_offset` [rad] from the section (linear in phase)."""
@@ -67,13 +73,15 @@ class Envelope:
         airspeed, climb, turn: grid axes (turn: |NED heading rate| >= 0, from 0) [m/s, rad/s].
         valid: (nV, nh, nr) bool, the orbit exists and its per-beat loop is stable.
         c_ref (..., 5), y_ref (..., n_phase, 8), gain (..., 5, 13), mu (...): per point.
+        feedforward (..., 5, 3): the sweep feedforward per point (None: zeros).
         phases: (n_phase,) offsets of y_ref's samples from the section [rad].
         section_phase: the right flap oscillator's phase at the section [rad].
         design: the controller settings the orbits were computed with (people's names).
     """
 
     def __init__(self, airspeed, climb, turn, valid, c_ref, y_ref, gain, mu, phases,
-                 section_phase: float, design: dict, meta: dict | None = None):
+                 section_phase: float, design: dict, meta: dict | None = None,
+                 feedforward=None):
         self.axes = tuple(np.asarray(a, float) for a in (airspeed, climb, turn))
         for name, a in zip(AXES, self.axes):
             if a.ndim != 1 or a.size < 2 or np.any(np.diff(a) <= 0):
@@ -87,6 +95,8 @@ class Envelope:
         self.y_ref = np.asarray(y_ref, float).reshape(shape + (self.phases.size, STATES))
         self.gain = np.asarray(gain, float).reshape(shape + (CHANNELS, STATES + CHANNELS))
         self.mu = np.asarray(mu, float).reshape(shape)
+        self.feedforward = (np.zeros(shape + (CHANNELS, 3)) if feedforward is None else
+                            np.asarray(feedforward, float).reshape(shape + (CHANNELS, 3)))
         self.section_phase = float(section_phase)
         self.design = dict(design)
         self.meta = dict(meta or {})
@@ -195,6 +205,7 @@ class Envelope:
         c = np.zeros(CHANNELS)
         y = np.zeros_like(self.y_ref[0, 0, 0])
         k = np.zeros((CHANNELS, STATES + CHANNELS))
+        ff = np.zeros((CHANNELS, 3))
         i, j, m = cell
         for di in (0, 1):
             wi = weights[0] if di else 1.0 - weights[0]
@@ -208,11 +219,15 @@ class Envelope:
                     c += w * self.c_ref[idx]
                     y += w * self.y_ref[idx]
                     k += w * self.gain[idx]
+                    ff += w * self.feedforward[idx]
+        # The feedforward's rate axis is |r_ned|: d|r_ned|/dt = -side * dr_enu/dt.
+        ff = ff * np.array([1.0, 1.0, -side])[None, :]
         if side < 0.0:      # a left turn: the mirror image of the right one
             c = c * _MIRROR_C
             y = y * _MIRROR_Y
             k = _MIRROR_C[:, None] * k * _MIRROR_XI[None, :]
-        return Reference(c, y, k, self.phases)
+            ff = _MIRROR_C[:, None] * ff
+        return Reference(c, y, k, self.phases, ff)
 
     # -- files ---------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -221,7 +236,8 @@ class Envelope:
             path, airspeed=self.axes[0], climb=self.axes[1], turn=self.axes[2],
             valid=self.valid, c_ref=self.c_ref, y_ref=self.y_ref, gain=self.gain, mu=self.mu,
             phases=self.phases, section_phase=self.section_phase,
-            design=json.dumps(self.design), meta=json.dumps(self.meta))
+            design=json.dumps(self.design), meta=json.dumps(self.meta),
+            feedforward=self.feedforward)
 
     @classmethod
     def load(cls, path) -> 'Envelope':
@@ -233,7 +249,8 @@ class Envelope:
                              '`python -m cpg_bringup.gains.envelope`') from None
         return cls(d['airspeed'], d['climb'], d['turn'], d['valid'], d['c_ref'], d['y_ref'],
                    d['gain'], d['mu'], d['phases'], float(d['section_phase']),
-                   json.loads(str(d['design'])), json.loads(str(d['meta'])))
+                   json.loads(str(d['design'])), json.loads(str(d['meta'])),
+                   feedforward=d['feedforward'] if 'feedforward' in d.files else None)
 
 
 def default_envelope_path() -> pathlib.Path:

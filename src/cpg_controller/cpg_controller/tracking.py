@@ -6,8 +6,12 @@ envelope's section phase), `SetpointTracker.section`:
 1. measures the last beat's averages: climb rate (altitude change over the beat's time),
    heading rate (yaw change, ENU sign), airspeed (mean |v| over its control ticks);
 2. moves the reference setpoint s_ref toward the commanded one, clamped into the
-   envelope, at most `setpoint_*_accel` per second (the reference filter: a step is
-   flown as a sweep through the table's orbits, never as a jump of references);
+   envelope, at most `setpoint_*_accel` per second, its rate changing by at most
+   `setpoint_*_jerk` per second where that is set (the reference filter: a step is
+   flown as a sweep through the table's orbits, never as a jump of references; with a
+   jerk limit the sweep starts and ends smoothly, braking so that it arrives at rest;
+   the turn sweep's rate is lowered while the measured airspeed is more than
+   `setpoint_turn_governor` off the reference, a reference governor);
 3. integrates the tracking error s_ref - measured on each axis whose reference has
    been still for `setpoint_integral_delay_s` (conditional integration: no wind-up
    while the filter moves or the loop settles after a step), at
@@ -15,7 +19,11 @@ envelope's section phase), `SetpointTracker.section`:
    axis's range;
 4. looks the references and the gain up at s_ref + integral (trilinear, mirrored for
    left turns): c*, y*(phase), K; and returns
-   c_n = c* - K [y_n - y*(phase_n), c_{n-1} - c*], limited as the `beat_*` settings say.
+   c_n = c* - K [y_n - y*(phase_n), c_{n-1} - c*] + g M ds/dt, limited as the `beat_*`
+   settings say; M ds/dt (the envelope's sweep feedforward times the reference's rate
+   over the coming beat, g = `setpoint_feedforward`) are the corrections that carry the
+   vehicle along the moving reference, so that the per-beat loop does not see the
+   sweep's own motion as an error.
 
 Why the integral moves the scheduling point rather than adding to c: a steady error
 means the vehicle flies a neighbouring orbit of the table; looking up the orbit of a
@@ -31,8 +39,40 @@ import numpy as np
 from .envelope import CHANNELS, Envelope
 
 
+GOVERNOR_FLOOR = 0.25     # the smallest fraction of the turn sweep's rate the governor leaves
+
+
 def _wrap(x: float) -> float:
     return (x + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def filter_step(x, v, goal, accel, jerk, dt):
+    """One step of the reference filter, per axis: the reference x moves toward goal at a
+    rate v of at most accel; where jerk > 0 the rate changes by at most jerk * dt and
+    follows the (discrete) braking curve, so that the reference arrives at rest (at the
+    step that would reach or pass the goal: x = goal, v = 0); where jerk is
+    0 the rate is set at once (a ramp). Returns (x, v)."""
+    x, v, goal = (np.asarray(a, float) for a in (x, v, goal))
+    accel, jerk = np.asarray(accel, float), np.asarray(jerk, float)
+    e = goal - x
+    if dt <= 0.0:
+        return x.copy(), np.zeros_like(x)
+    ramp = np.clip(e, -accel * dt, accel * dt)
+    smooth = jerk > 0.0
+    j = np.where(smooth, jerk, 1.0)
+    # The largest rate toward the goal from which braking at `jerk` (in steps of dt, the
+    # reference moving by the mean rate of each step) still stops at the goal: w with
+    # |e| - (v + w) dt / 2 >= w^2 / (2 jerk) + w dt / 2.
+    along = v * np.sign(e)
+    room = np.maximum(dt * dt + (2.0 * np.abs(e) - along * dt) / j, 0.0)
+    vd = np.sign(e) * np.minimum(accel, np.maximum(j * (np.sqrt(room) - dt), 0.0))
+    vj = v + np.clip(vd - v, -jerk * dt, jerk * dt)
+    xj = x + 0.5 * (v + vj) * dt
+    # Arrived: at the step that reaches or passes the goal, or within a twentieth of one
+    # jerk step of it (the braking curve's tail would only creep closer).
+    arrive = ((goal - xj) * e <= 0.0) | (np.abs(goal - xj) <= 0.05 * j * dt * dt)
+    xj, vj = np.where(arrive, goal, xj), np.where(arrive, 0.0, vj)
+    return np.where(smooth, xj, x + ramp), np.where(smooth, vj, ramp / dt)
 
 
 class SetpointTracker:
@@ -43,6 +83,8 @@ class SetpointTracker:
         a = envelope.axes
         self.range = np.array([a[0][-1] - a[0][0], a[1][-1] - a[1][0], 2.0 * a[2][-1]])
         self.s_ref: np.ndarray | None = None      # filtered setpoint (V, h, r_enu)
+        self.s_rate = np.zeros(3)                 # its rate (the filter's second state)
+        self.feedforward = np.zeros(CHANNELS)     # the last section's sweep feedforward
         self.integral = np.zeros(3)
         self.commanded = np.zeros(3)              # the clamped command of the last section
         self.clamped = False                      # whether it was moved into the envelope
@@ -89,9 +131,22 @@ class SetpointTracker:
             self.s_ref = env.clamp(start)[0]
         dt = (vs.t - self._last_t) if self._last_t is not None else 0.0
         self._last_t = vs.t
-        limit = np.array([s.setpoint_airspeed_accel, s.setpoint_climb_accel,
-                          s.setpoint_turn_accel]) * dt
-        self.s_ref = self.s_ref + np.clip(self.commanded - self.s_ref, -limit, limit)
+        accel = np.array([s.setpoint_airspeed_accel, s.setpoint_climb_accel,
+                          s.setpoint_turn_accel])
+        jerk = np.array([s.setpoint_airspeed_jerk, s.setpoint_climb_jerk, s.setpoint_turn_jerk])
+        if s.setpoint_turn_governor > 0.0 and measured is not None:
+            # Reference governor: a fast turn sweep costs lift (the wings' asymmetry), the
+            # vehicle gains airspeed and, with a climb or slow-down commanded at once, the
+            # longitudinal loop saturates and departs. The sweep's largest rate falls
+            # linearly from the governor's airspeed error to a quarter at twice it.
+            err = abs(float(measured[0]) - float(self.s_ref[0]))
+            accel[2] *= float(np.clip(2.0 - err / s.setpoint_turn_governor,
+                                      GOVERNOR_FLOOR, 1.0))
+        self.s_ref, self.s_rate = filter_step(self.s_ref, self.s_rate, self.commanded, accel,
+                                              jerk, dt)
+        # The reference's rate over the beat that starts here (the filter's next step).
+        ahead = (filter_step(self.s_ref, self.s_rate, self.commanded, accel, jerk, dt)[0]
+                 - self.s_ref) / dt if dt > 0.0 else np.zeros(3)
         arrived = np.abs(self.commanded - self.s_ref) < 1e-12
         # Integrate once every reference has been still for setpoint_integral_delay_s:
         # the transient after a step is the per-beat loop's, not a steady error (and a
@@ -113,7 +168,9 @@ class SetpointTracker:
         memory = ref.c_ref if self.sections == 0 else last
         self.sections += 1
         xi = np.concatenate([y - ref.state_at(phase_offset), memory - ref.c_ref])
-        target = ref.c_ref - ref.gain @ xi
+        self.feedforward = s.setpoint_feedforward * (ref.feedforward @ ahead
+                                                     if ref.feedforward is not None else 0.0)
+        target = ref.c_ref - ref.gain @ xi + self.feedforward
         if s.beat_rate_limit > 0.0:
             target = last + np.clip(target - last, -s.beat_rate_limit, s.beat_rate_limit)
         out = ref.c_ref + np.clip(target - ref.c_ref, -s.beat_input_limit, s.beat_input_limit)

@@ -7,7 +7,7 @@ import pytest
 from cpg_controller.controller import ControllerSettings, VehicleState
 from cpg_controller.envelope import CHANNELS, STATES, Envelope
 from cpg_controller.scenario import scenario_from_mapping
-from cpg_controller.tracking import SetpointTracker
+from cpg_controller.tracking import SetpointTracker, filter_step
 
 V = np.array([5.0, 5.5, 6.0])
 H = np.array([-0.5, 0.0, 0.5])
@@ -62,6 +62,47 @@ def test_a_left_turn_is_the_mirror_image_of_the_right_one():
     xi = np.linspace(-1.0, 1.0, STATES + CHANNELS)
     m_xi = np.concatenate([my, mc])
     assert np.allclose(left.gain @ (m_xi * xi), mc * (right.gain @ xi))
+
+
+def test_the_sweep_feedforward_is_mirrored_and_kept_in_the_file(tmp_path):
+    env = make()
+    ff = np.zeros(env.feedforward.shape)
+    ff[..., :, 0] = np.array([0.1, 0.0, 0.0, 0.0, 0.2])       # per m/s^2 of airspeed
+    ff[..., :, 2] = np.array([0.3, 0.4, -0.5, 0.6, 0.7])      # per rad/s^2 of |r_ned|
+    env.feedforward = ff
+    right, left = env.reference((5.7, 0.2, -1.0)), env.reference((5.7, 0.2, 1.0))
+    mc = np.array([1, -1, -1, -1, 1])
+    # A sweep toward more right turn (ENU rate negative) and its mirror image.
+    rate = np.array([0.5, 0.0, -0.8])
+    assert np.allclose(right.feedforward @ rate, 0.5 * ff[0, 0, 0, :, 0] + 0.8 * ff[0, 0, 0, :, 2])
+    assert np.allclose(left.feedforward @ (rate * [1, 1, -1]), mc * (right.feedforward @ rate))
+    env.save(tmp_path / 'e.npz')
+    assert np.array_equal(Envelope.load(tmp_path / 'e.npz').feedforward, ff)
+    # A table without it (an older file): no feedforward.
+    assert not np.any(make().reference((5.7, 0.2, 1.0)).feedforward)
+
+
+def test_the_jerk_limited_reference_filter_arrives_at_rest_within_its_limits():
+    dt, accel, jerk = 0.11, math.radians(80.0), math.radians(300.0)
+    goal = math.radians(-85.0)
+    x, v, xs, vs = np.array([math.radians(85.0)]), np.zeros(1), [], []
+    for _ in range(60):
+        x, v = filter_step(x, v, [goal], [accel], [jerk], dt)
+        xs.append(x[0])
+        vs.append(v[0])
+    xs, vs = np.array(xs), np.array(vs)
+    assert xs[-1] == goal and vs[-1] == 0.0
+    assert np.all(np.abs(vs) <= accel + 1e-12)
+    # The rate changes by at most jerk * dt per step, except the final stop, which comes
+    # from at most two steps' worth of it.
+    arrive = int(np.argmax(xs == goal))
+    assert np.all(np.abs(np.diff(vs[:arrive])) <= jerk * dt + 1e-12)
+    assert abs(vs[arrive - 1]) <= 2.0 * jerk * dt + 1e-12
+    assert np.all(np.diff(xs) <= 1e-15)                       # monotone, no overshoot
+    assert arrive * dt < 170.0 / 80.0 + 80.0 / 300.0 + 2 * dt  # near the time-optimal sweep
+    # Without a jerk limit: the ramp (the rate set at once).
+    x, v = filter_step([0.0], [0.0], [1.0], [0.5], [0.0], dt)
+    assert x[0] == pytest.approx(0.5 * dt) and v[0] == pytest.approx(0.5)
 
 
 def test_clamp_contains_and_bounds():

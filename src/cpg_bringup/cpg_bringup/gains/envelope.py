@@ -169,6 +169,8 @@ class Point:
     phases: np.ndarray | None = None
     valid: bool = False
     reason: str = ''
+    Aa: np.ndarray | None = None      # the section model (linear_section_model)
+    Ba: np.ndarray | None = None
 
 
 def solve_orbit(F: EnvelopeMap, x0: np.ndarray, target, iters: int = 15,
@@ -345,8 +347,68 @@ def output_feedback_lqr(Aa, Ba, n: int, K0: np.ndarray | None = None, r: float =
     return kb.reshape(m, len(cols)), radius(kb)
 
 
-def finish(F: EnvelopeMap, p: Point, settings: ControllerSettings, K0=None) -> Point:
-    """The point's gain, multipliers, y*(phase) and validity."""
+def ramp_feedforward(Aa, Ba, K, n: int, D, beat_s: float, q_body=Q_BODY, q_cpg: float = 1e-3,
+                     q_input: float = 1.0) -> np.ndarray:
+    """The corrections that fly a steady sweep of the setpoint through the orbit family
+    (model-based feedforward): (5 x 3) per unit rate [rad per (m/s/s, m/s/s, rad/s/s)].
+
+    A reference moving by ds per beat shifts the orbit the per-beat loop regulates to by
+    D ds each beat (D = d(z*, c*)/ds, its augmented state's derivative along the table).
+    In deviation coordinates xi_{n+1} = (Aa - Ba K) xi_n + Ba u_ff - D ds, so a steady
+    sweep leaves the lag xi = (I - A_cl)^-1 (Ba u_ff - D ds): without u_ff it is the lag
+    the loop treats as an error (and the longitudinal loop departs on fast sweeps). u_ff
+    minimizes that lag in the design's state weights (least squares, five inputs for the
+    augmented state). K: (5, 8 + 5) on the body and the last corrections; D: (N, 3)."""
+    N, m = Aa.shape[0], Ba.shape[1]
+    cols = list(range(BEAT_STATES)) + list(range(n, n + m))
+    Kf = np.zeros((m, N))
+    Kf[:, cols] = K
+    S = np.linalg.inv(np.eye(N) - (Aa - Ba @ Kf))
+    w = np.sqrt(np.concatenate([np.asarray(q_body, float), np.full(n - BEAT_STATES, q_cpg),
+                                np.full(m, q_input)]))
+    M = np.linalg.lstsq(w[:, None] * (S @ Ba), w[:, None] * (S @ D), rcond=None)[0]
+    return M * beat_s
+
+
+def feedforward_table(points: dict, axes, valid: np.ndarray, beat_s: float) -> np.ndarray:
+    """ramp_feedforward at every valid point, D by differences of the orbits (z*, c*) to
+    the valid neighbours along each axis (central where both are valid). Zero where a
+    point has no valid neighbour along an axis."""
+    shape = valid.shape
+    ff = np.zeros(shape + (BEAT_CHANNELS, 3))
+    for idx in zip(*np.nonzero(valid)):
+        p = points[idx]
+        if p.Aa is None:
+            continue
+        n = p.x.size - BEAT_CHANNELS
+        D = np.zeros((p.x.size, 3))
+        for d in range(3):
+            lo, hi = list(idx), list(idx)
+            lo[d] -= 1
+            hi[d] += 1
+            lo_ok = lo[d] >= 0 and valid[tuple(lo)]
+            hi_ok = hi[d] < shape[d] and valid[tuple(hi)]
+            a = lo if lo_ok else list(idx)
+            b = hi if hi_ok else list(idx)
+            if a == b:
+                continue
+            xa, xb = points[tuple(a)].x, points[tuple(b)].x
+            D[:, d] = (xb - xa) / (axes[d][b[d]] - axes[d][a[d]])
+        ff[idx] = ramp_feedforward(p.Aa, p.Ba, p.gain, n, D, beat_s)
+        if idx[2] == 0:
+            # Straight: by the left-right symmetry the longitudinal corrections are even
+            # in the turn rate and the lateral ones odd (one-sided differences from r = 0
+            # would leave a step of the longitudinal feedforward where the turn reverses).
+            ff[idx][np.ix_([0, 4], [2])] = 0.0
+            ff[idx][np.ix_(list(LATERAL), [0, 1])] = 0.0
+    return ff
+
+
+def finish(F: EnvelopeMap, p: Point, settings: ControllerSettings, K0=None,
+           fixed=None) -> Point:
+    """The point's gain, multipliers, y*(phase) and validity. fixed: a gain (5, 13) to
+    keep instead of optimizing one (the table's own, when only its feedforward is
+    computed again)."""
     n = F.size
     if p.x is None or not p.residual < TOLERANCE:
         p.reason = f'no orbit (residual {p.residual:.1e})'
@@ -366,9 +428,16 @@ def finish(F: EnvelopeMap, p: Point, settings: ControllerSettings, K0=None) -> P
         return p
     Aa, Ba = linear_section_model(F, z, c)
     straight = abs(p.target[2]) < 1e-12
-    k, mu = output_feedback_lqr(Aa, Ba, z.size, K0=K0,
-                                mask=symmetric_mask() if straight else None)
+    if fixed is not None:
+        k = np.asarray(fixed, float)
+        Kf = np.zeros((BEAT_CHANNELS, Aa.shape[0]))
+        Kf[:, list(range(BEAT_STATES)) + list(range(z.size, z.size + BEAT_CHANNELS))] = k
+        mu = float(np.max(np.abs(np.linalg.eigvals(Aa - Ba @ Kf))))
+    else:
+        k, mu = output_feedback_lqr(Aa, Ba, z.size, K0=K0,
+                                    mask=symmetric_mask() if straight else None)
     p.gain, p.mu = k, mu
+    p.Aa, p.Ba = Aa, Ba
     p.y_ref, p.phases = _orbit_samples(F, z, c)
     if mu >= 1.0:
         p.reason = f'no stabilizing gain (|mu| {mu:.3f})'
@@ -391,7 +460,8 @@ def _turn_line(args):
 
 
 def _turn_line_on_path(args):
-    x0, v, h, turns, log_prefix = args
+    x0, v, h, turns, log_prefix = args[:5]
+    fixed = args[5] if len(args) > 5 else [None] * len(turns)
     settings = design_settings()
     F = EnvelopeMap(settings)
     out = []
@@ -409,7 +479,8 @@ def _turn_line_on_path(args):
                 step *= 0.5          # smaller steps from the last orbit found
         r_prev = r
         p = finish(F, Point(np.array([v, h, r]), x.copy() if res < TOLERANCE else None, res),
-                   settings, K0=out[-1].gain if out and out[-1].valid else None)
+                   settings, K0=out[-1].gain if out and out[-1].valid else None,
+                   fixed=fixed[len(out)])
         out.append(p)
         print(f'{log_prefix} V {v:.2f} h {h:+.2f} r {math.degrees(r):5.1f}: '
               + ('ok' if p.valid else p.reason) + (f' |mu| {p.mu:.3f}' if p.gain is not None
@@ -460,7 +531,11 @@ def straight_orbits(grid: dict, log) -> dict:
     return solved
 
 
-def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
+def compute(grid: dict, workers: int = 2, log=print, models=None,
+            gains: Envelope | None = None) -> Envelope:
+    """The envelope over `grid`. models: also write every orbit and its section model
+    there (.npz). gains: a table over the same grid whose gains are kept (its valid
+    points' K; no optimization): the orbits, their models and the feedforward only."""
     from ..closed_loop import command_path
     t0 = time.time()
     V = np.asarray(grid['airspeed'], float)
@@ -469,7 +544,11 @@ def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
     with command_path(COMMAND_PATH):
         straight = straight_orbits(grid, log)
     log(f'{len(straight)} of {V.size * H.size} straight orbits ({time.time() - t0:.0f} s)')
-    jobs = [(straight[(i, j)], V[i], H[j], R, f'[{k + 1}/{len(straight)}]')
+    def kept(i, j):
+        if gains is None:
+            return [None] * R.size
+        return [gains.gain[i, j, m] if gains.valid[i, j, m] else None for m in range(R.size)]
+    jobs = [(straight[(i, j)], V[i], H[j], R, f'[{k + 1}/{len(straight)}]', kept(i, j))
             for k, (i, j) in enumerate(sorted(straight))]
     points = {}
     with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
@@ -502,6 +581,8 @@ def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
                                    for s in range(BEAT_STATES)], axis=1)
     if phases is None:
         raise RuntimeError('no orbit of the envelope was found')
+    feedforward = feedforward_table(points, (V, H, R), valid,
+                                    1.0 / design_settings().frequency_hz)
     people = to_people(design_settings())
     design = {k: people[k] for k in people if not isinstance(people[k], tuple)}
     meta = dict(grid={k: list(v) for k, v in grid.items()}, reasons=reasons,
@@ -509,8 +590,33 @@ def compute(grid: dict, workers: int = 2, log=print) -> Envelope:
                 command='python -m cpg_bringup.gains.envelope')
     log(f'envelope: {int(valid.sum())} of {valid.size} points valid '
         f'({time.time() - t0:.0f} s)')
+    if models is not None:
+        np.savez_compressed(models, **{f'{k}_{i}_{j}_{m}': v for (i, j, m), p in points.items()
+                                       if p.valid for k, v in (('x', p.x), ('Aa', p.Aa),
+                                                               ('Ba', p.Ba), ('K', p.gain))})
     return Envelope(V, H, R, valid, c_ref, y_ref, gain, mu, phases, SECTION_PHASE, design,
-                    meta)
+                    meta, feedforward=feedforward)
+
+
+def add_feedforward(path, workers: int = 2, log=print, models=None) -> Envelope:
+    """The sweep feedforward of the table in `path`, written into it: its orbits found
+    again on its own grid (the same continuation), their section models with the table's
+    gains, `feedforward_table`. The references and gains stay as they are."""
+    t0 = time.time()
+    env = Envelope.load(path)
+    V, H, R = env.axes
+    grid = dict(airspeed=tuple(V), climb=tuple(H), turn_deg=tuple(np.degrees(R)))
+    again = compute(grid, workers=workers, log=log, models=models, gains=env)
+    lost = env.valid & ~again.valid
+    if np.any(lost):
+        log(f'{int(lost.sum())} orbits of the table not found again: their feedforward is 0')
+    env.feedforward = np.where(env.valid[..., None, None], again.feedforward, 0.0)
+    env.meta['feedforward'] = dict(seconds=round(time.time() - t0, 1),
+                                   command='python -m cpg_bringup.gains.envelope '
+                                           '--feedforward')
+    env.save(path)
+    log(f'wrote the feedforward into {path} ({time.time() - t0:.0f} s)')
+    return env
 
 
 def table(env: Envelope) -> str:
@@ -607,6 +713,11 @@ def main(argv=None):
                     help='no computation: print the table of the file --out and, with '
                          '--figure, draw it')
     ap.add_argument('--figure', default=None, help='draw the envelope (PNG)')
+    ap.add_argument('--models', default=None,
+                    help='also write every orbit and its section model here (.npz)')
+    ap.add_argument('--feedforward', action='store_true',
+                    help='keep the table of --out (orbits\' references, gains) and compute '
+                         'its sweep feedforward only (the orbits again, no gain design)')
     a = ap.parse_args(argv)
     if a.describe:
         env = Envelope.load(a.out)
@@ -619,7 +730,10 @@ def main(argv=None):
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
-    env = compute(grid, workers=a.workers, log=log)
+    if a.feedforward:
+        add_feedforward(a.out, workers=a.workers, log=log, models=a.models)
+        return
+    env = compute(grid, workers=a.workers, log=log, models=a.models)
     env.save(a.out)
     log(f'wrote {a.out}')
     if a.figure:
