@@ -91,7 +91,8 @@ def test_setpoint_steps_left_and_right_are_flown_and_held():
     assert res['roll_ok'] and res['roll_max_deg'] < 40.0
     assert res['sync_max_deg'] < 0.2
     for s in res['steps']:
-        # 90 deg/s of turn-rate change takes 3.6 s at 25 deg/s^2, plus the loop's settling.
+        # 90 deg/s of turn-rate change: a sweep of 1.4 s (80 deg/s^2, jerk-limited), plus the
+        # loop's settling.
         assert s['settle_s'] is not None and s['settle_s'] < 5.5, s
         assert s['climb_error'] <= C.CLIMB_TOL and s['speed_error'] <= C.SPEED_TOL
     # Left turn: ENU heading rate positive, roll negative (NED: left wing down).
@@ -113,11 +114,15 @@ def test_random_sequences_inside_the_minimum_envelope_never_depart():
         res, log = _flown(seq)
         print(f'sequence {i}:', [(s['label'], s['settle_s']) for s in res['steps']])
         assert log.termination == '' and res['roll_ok'] and res['sync_max_deg'] < 0.2
-        # Every step the reference filter can sweep with time to spare is settled and held.
-        accel = math.degrees(ControllerSettings().setpoint_turn_accel)
+        # Every step the reference filter can sweep with time to spare is settled and held
+        # (the sweep: at the largest rate, plus the jerk-limited start and stop).
+        settings = ControllerSettings()
+        accel = math.degrees(settings.setpoint_turn_accel)
+        ramp = (settings.setpoint_turn_accel / settings.setpoint_turn_jerk
+                if settings.setpoint_turn_jerk > 0.0 else 0.0)
         prev = 0.0
         for s, a, b in zip(res['steps'], seq[:-1], seq[1:]):
-            sweep = abs(a.turn_rate_deg_s - prev) / accel
+            sweep = abs(a.turn_rate_deg_s - prev) / accel + ramp
             if sweep + 1.5 < b.t - a.t:
                 assert s['settle_s'] is not None and s['settle_s'] <= sweep + 1.5, s
             prev = a.turn_rate_deg_s

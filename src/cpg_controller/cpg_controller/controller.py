@@ -230,7 +230,7 @@ class ControllerSettings:
     setpoint_turn_rate: float = 0.0    # heading rate [rad/s], ENU: positive = left turn
     setpoint_airspeed_accel: float = 0.5   # reference filter: largest d(airspeed)/dt [m/s^2]
     setpoint_climb_accel: float = 0.5      # ... d(climb rate)/dt [m/s^2]
-    setpoint_turn_accel: float = _deg(25.0)  # ... d(turn rate)/dt [rad/s^2]
+    setpoint_turn_accel: float = _deg(80.0)  # ... d(turn rate)/dt [rad/s^2]
     setpoint_integral_gain: float = 0.5    # integral action on the tracked quantities [1/s]
     setpoint_integral_delay_s: float = 1.0  # ... from this long after the reference arrives
     setpoint_integral_limit: float = 0.5   # largest |integral| as a fraction of the range
@@ -238,11 +238,11 @@ class ControllerSettings:
     setpoint_phase_lock_gain: float = 0.5   # fraction of the section's phase error removed per beat
     setpoint_phase_lock_limit: float = 0.02  # largest relative frequency change for it
     setpoint_handover_s: float = 0.55  # per-tick laws out, design settings in, over this
-    setpoint_airspeed_jerk: float = 0.0    # reference filter: largest change of its rate [m/s^3]; 0: none
-    setpoint_climb_jerk: float = 0.0       # ... [m/s^3]; 0: none
-    setpoint_turn_jerk: float = 0.0        # ... [rad/s^3]; 0: none
+    setpoint_airspeed_jerk: float = 1.0    # reference filter: largest change of its rate [m/s^3]; 0: none
+    setpoint_climb_jerk: float = 1.0       # ... [m/s^3]; 0: none
+    setpoint_turn_jerk: float = _deg(300.0)  # ... [rad/s^3]; 0: none
     setpoint_feedforward: float = 1.0      # gain on the envelope's sweep feedforward [-]; 0: off
-    setpoint_turn_governor: float = 0.0    # airspeed error [m/s] beyond which the turn sweep slows; 0: off
+    setpoint_turn_governor: float = 0.3    # airspeed error [m/s] beyond which the turn sweep slows; 0: off
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
