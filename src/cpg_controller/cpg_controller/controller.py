@@ -365,7 +365,7 @@ class ControllerSettings:
     setpoint_climb_accel: float = setting(
         0.5, 'reference filter: largest d(climb rate)/dt of the reference tracked', 'm/s^2')
     setpoint_turn_accel: float = angle(
-        _deg(25.0), 'reference filter: largest d(turn rate)/dt of the reference tracked',
+        _deg(80.0), 'reference filter: largest d(turn rate)/dt of the reference tracked',
         'rad/s^2')
     setpoint_integral_gain: float = setting(
         0.5, 'integral action on the tracked quantities (it shifts the envelope point looked '
@@ -384,6 +384,20 @@ class ControllerSettings:
     setpoint_handover_s: float = setting(
         0.55, "handover: the per-tick laws out, the envelope's design settings in, over this",
         's')
+    setpoint_airspeed_jerk: float = setting(
+        1.0, 'reference filter: largest change of d(airspeed)/dt (jerk limit; 0: none, the '
+        'plain ramp)', 'm/s^3')
+    setpoint_climb_jerk: float = setting(
+        1.0, 'reference filter: largest change of d(climb rate)/dt (0: none)', 'm/s^3')
+    setpoint_turn_jerk: float = angle(
+        _deg(300.0), 'reference filter: largest change of d(turn rate)/dt (0: none)',
+        'rad/s^3')
+    setpoint_feedforward: float = setting(
+        1.0, "gain on the envelope's sweep feedforward, the corrections that keep the vehicle "
+        'on a moving reference (0: off)', '-')
+    setpoint_turn_governor: float = setting(
+        0.3, 'the turn sweep slows when the measured airspeed is off the reference by more '
+        'than this, to a quarter of its rate at twice it (0: off)', 'm/s')
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -432,7 +446,9 @@ class ControllerSettings:
                      'beat_rate_limit', 'beat_input_limit', 'setpoint_integral_gain',
                      'setpoint_integral_limit', 'setpoint_capture_s',
                      'setpoint_integral_delay_s', 'setpoint_phase_lock_gain',
-                     'setpoint_phase_lock_limit'):
+                     'setpoint_phase_lock_limit', 'setpoint_airspeed_jerk',
+                     'setpoint_climb_jerk', 'setpoint_turn_jerk', 'setpoint_feedforward',
+                     'setpoint_turn_governor'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} = {getattr(self, name)}: must be >= 0')
         for name in ('setpoint_airspeed_accel', 'setpoint_climb_accel', 'setpoint_turn_accel',
