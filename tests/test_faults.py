@@ -291,7 +291,10 @@ KINDS = {'nan': 'non_finite', 'inf': 'non_finite', 'short_position': 'length_mis
          'backwards': 'stamp_backwards', 'far_ahead': 'stamp_ahead'}
 FLIGHT_S = 1.5
 FLOOD_FROM_S = 0.2
-FLOOD_PACING = 0.5
+# The flooded flight at most at this real-time factor: the flooder (one Python thread,
+# ~10 CPG commands' worth of publishing per command) keeps its multiple on a loaded
+# 2-core machine at 0.2 (at 0.5 it fell to 4.4x there).
+FLOOD_PACING = 0.2
 # Wall-clock timeouts long enough that a loaded machine cannot trip them: a flight then
 # stays deterministic however slow it gets (the CPG's default 1 s free-run would not).
 PATIENT = {'input_timeout_s': 60.0}
