@@ -32,15 +32,6 @@ settings:
   synchronized_ramp_s: 0.01
   k_theta: -2.0
   setpoint_capture_s: 4.3
-  # The tracker's reference filter this flight was measured with (docs/results, the
-  # README's tables): the plain 25 deg/s^2 ramp, no sweep feedforward, no governor
-  # (the defaults are the faster jerk-limited sweep, docs/commanded_flight.md).
-  setpoint_turn_accel_deg: 25.0
-  setpoint_turn_jerk_deg: 0.0
-  setpoint_airspeed_jerk: 0.0
-  setpoint_climb_jerk: 0.0
-  setpoint_feedforward: 0.0
-  setpoint_turn_governor: 0.0
 timeline:
   - {t: 1.5, label: flap and climb, setpoint: {mode: flapping, airspeed_m_s: 5.8, climb_rate_m_s: 1.6, turn_rate_deg_s: 0.0}, set: {frequency_hz: 9.090909090909092, amp_lead_lag_deg: 15.0}}
   - {t: 1.5, label: trim biases to flapping, ramp_s: 1.5, set: {bias_lead_lag_deg: -5.0, bias_pitch_deg: 0.0}}
