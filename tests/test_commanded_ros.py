@@ -78,12 +78,17 @@ def test_a_turn_set_live_with_cpg_param_is_flown_and_ended(tmp_path):
 
         def now():
             return fh.stamp_s(clock[-1][1].clock) if clock else 0.0
+        # The set takes effect somewhere between the simulated times before and after the
+        # command returns (at real time the command itself takes a second or so): the turn
+        # is judged from the earlier, held until the earlier of the turn's end.
         probe.wait(lambda: now() > 8.0, 120, 'simulated time 8 s')
-        cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '40')
         t_on = now()
+        cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '40')
+        t_on_done = now()
         probe.wait(lambda: now() > 16.0, 120, 'simulated time 16 s')
-        cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '0')
         t_off = now()
+        cpg_param('set', 'flight_controller', 'setpoint.turn_rate_deg_s', '0')
+        t_off_done = now()
         text, _ = proc.communicate(timeout=240)
     finally:
         probe.close()
@@ -105,8 +110,8 @@ def test_a_turn_set_live_with_cpg_param_is_flown_and_ended(tmp_path):
     ta, _, rate, _ = C.beat_averages(log.t, log.position_ned, log.velocity_body, log.euler)
     rate_deg = np.degrees(rate)
     # The turn held (left: ENU positive) before it is ended, and straight flight after.
-    turn = (ta > t_on + 3.0) & (ta < t_off)
+    turn = (ta > t_on_done + 3.0) & (ta < t_off)
     assert np.all(np.abs(rate_deg[turn] - 40.0) <= 8.0), rate_deg[turn]
-    assert np.all(np.abs(rate_deg[ta > t_off + 3.0]) <= 8.0)
+    assert np.all(np.abs(rate_deg[ta > t_off_done + 3.0]) <= 8.0)
     assert np.max(np.abs(np.degrees(log.euler[:, 0]))) < 75.0
 
