@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from cpg_controller.node import FlightControllerNode  # noqa: E402
 from cpg_flight_sim.node import FlightSimNode, ns_to_stamp  # noqa: E402
 from cpg_flight_sim.params import JOINT_NAMES  # noqa: E402
-from cpg_network.network import SCALAR_NAMES  # noqa: E402
+from cpg_network.messages import params_to_msg as cpg_set  # noqa: E402
 from cpg_network.node import CpgNetworkNode  # noqa: E402
 
 import fault_helpers as fh  # noqa: E402
@@ -93,22 +93,6 @@ def stack():
     yield make
     for s in made:
         s.close()
-
-
-def cpg_set(params, stamp_ns=0, period_s=0.0) -> CpgParametersMsg:
-    m = CpgParametersMsg()
-    m.header.stamp = ns_to_stamp(stamp_ns)
-    m.period_s = period_s
-    for f in SCALAR_NAMES:
-        setattr(m, f, float(getattr(params, f)))
-    m.joint_names = list(params.amplitudes_rad)
-    m.amplitudes_rad = [params.amplitudes_rad[j] for j in m.joint_names]
-    m.biases_rad = [params.biases_rad[j] for j in m.joint_names]
-    keys = list(params.phase_offsets_rad)
-    m.phase_leaders = [k[0] for k in keys]
-    m.phase_followers = [k[1] for k in keys]
-    m.phase_offsets_rad = [params.phase_offsets_rad[k] for k in keys]
-    return m
 
 
 def finite_commands(cmds) -> bool:

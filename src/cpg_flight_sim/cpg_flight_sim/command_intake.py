@@ -285,14 +285,9 @@ class CommandIntake:
         pos[idx] = p
         vel[idx] = v
         stamp = stamp_to_ns(msg.header.stamp)
-        own = self.own_time_ns(stamp, t_ns)
-        if stamp < self._stamp_floor_ns(own):
-            self._last_checked = (stamp, pos.tobytes(), vel.tobytes())
-            return None, 'stamp_backwards', ''
-        # The lead from the node's own time, never from the last command accepted: a chain
-        # of commands each a little ahead of the one before got through that way.
-        if stamp > own + self.settings.max_lead_ns:
-            return None, 'stamp_ahead', f'{(stamp - own) * 1e-9:.3f} s ahead'
+        refused = self._stamp_refused(stamp, t_ns, pos, vel)
+        if refused:
+            return (None,) + refused
         cmd = Command(stamp, np.clip(pos, self._lo, self._hi), vel)
         cmd.raw_pos = pos
         return cmd, None, ''
@@ -344,12 +339,9 @@ class CommandIntake:
             return None, 'trajectory_times', ('time_from_start must start at 0, increase, '
                                               f'and end within {contract.MAX_TRAJECTORY_S:g} s')
         stamp = stamp_to_ns(msg.header.stamp)
-        own = self.own_time_ns(stamp, t_ns)
-        if stamp < self._stamp_floor_ns(own):
-            self._last_checked = (stamp, pos.tobytes(), vel.tobytes())
-            return None, 'stamp_backwards', ''
-        if stamp > own + self.settings.max_lead_ns:
-            return None, 'stamp_ahead', f'{(stamp - own) * 1e-9:.3f} s ahead'
+        refused = self._stamp_refused(stamp, t_ns, pos, vel)
+        if refused:
+            return (None,) + refused
         times = np.array([self.stamp_s(int(stamp + o)) for o in offsets])
         traj = Trajectory(stamp, int(stamp + offsets[-1]), self._h_ns, times,
                           np.clip(pos, self._lo, self._hi), vel)
@@ -363,6 +355,20 @@ class CommandIntake:
         and are kept so, the floor is the command in force, _stamp_floor_ns)."""
         s = self.settings
         return int(s.cmd_timeout_s * 1e9) if s.pacing == 'realtime' else s.max_lead_ns
+
+    def _stamp_refused(self, stamp: int, t_ns: int, pos, vel):
+        """(reason, detail) if a command or stretch stamped `stamp` is refused by its time,
+        else None: behind the floor (stamp_backwards; its content kept for the repeat
+        check), or further ahead of the node's own time than max_lead (stamp_ahead)."""
+        own = self.own_time_ns(stamp, t_ns)
+        if stamp < self._stamp_floor_ns(own):
+            self._last_checked = (stamp, pos.tobytes(), vel.tobytes())
+            return 'stamp_backwards', ''
+        # The lead from the node's own time, never from the last command accepted, so that a
+        # chain of commands each a little ahead of the one before cannot walk it forward.
+        if stamp > own + self.settings.max_lead_ns:
+            return 'stamp_ahead', f'{(stamp - own) * 1e-9:.3f} s ahead'
+        return None
 
     def _stamp_floor_ns(self, own: int) -> int:
         """Commands stamped before this are refused as stamped backwards."""

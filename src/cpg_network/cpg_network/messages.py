@@ -1,10 +1,11 @@
 """cpg_network_node's messages: a CpgParameters message checked and turned into the core's
-parameters (:func:`params_from_msg`, the edge's contract `contract.CPG_PARAMETERS`), and the
-messages it publishes, built from plain values (message packages, no rclpy).
+parameters (:func:`params_from_msg`, the edge's contract `contract.CPG_PARAMETERS`) and back
+(:func:`params_to_msg`), and the messages it publishes, built from plain values (message
+packages, no rclpy).
 """
 from __future__ import annotations
 
-from cpg_interfaces.msg import CpgState
+from cpg_interfaces.msg import CpgParameters as CpgParametersMsg, CpgState
 from cpg_node_common.contract import check_size, check_text, Refused
 from cpg_node_common.stamps import ns_to_stamp
 from sensor_msgs.msg import JointState
@@ -91,6 +92,25 @@ def params_from_msg(msg, base: CpgParameters, graph) -> CpgParameters:
     except (ValueError, TypeError) as exc:
         raise Refused('bad_names', str(exc)) from None
     return p
+
+
+def params_to_msg(params: CpgParameters, stamp_ns: int = 0,
+                  period_s: float = 0.0) -> CpgParametersMsg:
+    """The full CpgParameters message of core parameters (every joint and every offset),
+    stamped stamp_ns: the inverse of :func:`params_from_msg`."""
+    m = CpgParametersMsg()
+    m.header.stamp = ns_to_stamp(int(stamp_ns))
+    m.period_s = float(period_s)
+    for f in SCALAR_NAMES:
+        setattr(m, f, float(getattr(params, f)))
+    m.joint_names = list(params.amplitudes_rad)
+    m.amplitudes_rad = [params.amplitudes_rad[j] for j in m.joint_names]
+    m.biases_rad = [params.biases_rad[j] for j in m.joint_names]
+    keys = list(params.phase_offsets_rad)
+    m.phase_leaders = [k[0] for k in keys]
+    m.phase_followers = [k[1] for k in keys]
+    m.phase_offsets_rad = [params.phase_offsets_rad[k] for k in keys]
+    return m
 
 
 def joint_state(t_ns: int, names, pos, vel) -> JointState:

@@ -21,7 +21,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from cpg_network.graph import JOINTS_ONE_SEGMENT  # noqa: E402
-from cpg_network.network import REST_RADIUS_FRACTION, SCALAR_NAMES  # noqa: E402
+from cpg_network.network import REST_RADIUS_FRACTION  # noqa: E402
+from cpg_network.messages import params_to_msg as message_from  # noqa: E402
 from cpg_network.node import CpgNetworkNode  # noqa: E402
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -71,23 +72,6 @@ def harness_factory():
     yield make
     for h in made:
         h.close()
-
-
-def message_from(params, stamp_ns=0, period_s=0.0):
-    """A full CpgParameters message for the node's graph from core parameters."""
-    m = CpgParametersMsg()
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    m.period_s = period_s
-    for f in SCALAR_NAMES:
-        setattr(m, f, float(getattr(params, f)))
-    m.joint_names = list(params.amplitudes_rad)
-    m.amplitudes_rad = [params.amplitudes_rad[j] for j in m.joint_names]
-    m.biases_rad = [params.biases_rad[j] for j in m.joint_names]
-    keys = list(params.phase_offsets_rad)
-    m.phase_leaders = [k[0] for k in keys]
-    m.phase_followers = [k[1] for k in keys]
-    m.phase_offsets_rad = [params.phase_offsets_rad[k] for k in keys]
-    return m
 
 
 def stamp_ns(msg):

@@ -5,7 +5,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from cpg_interfaces.msg import CpgParameters as CpgParametersMsg
 
 from cpg_network import messages, node_params
 from cpg_network.graph import JOINTS_ONE_SEGMENT
@@ -44,19 +43,7 @@ def test_declares_the_options_then_the_cpg_parameters_of_the_graph():
 
 
 def full_set(params, stamp_ns=0, period_s=0.01):
-    m = CpgParametersMsg()
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
-    m.period_s = period_s
-    for f in SCALAR_NAMES:
-        setattr(m, f, float(getattr(params, f)))
-    m.joint_names = list(params.amplitudes_rad)
-    m.amplitudes_rad = [params.amplitudes_rad[j] for j in m.joint_names]
-    m.biases_rad = [params.biases_rad[j] for j in m.joint_names]
-    keys = list(params.phase_offsets_rad)
-    m.phase_leaders = [k[0] for k in keys]
-    m.phase_followers = [k[1] for k in keys]
-    m.phase_offsets_rad = [params.phase_offsets_rad[k] for k in keys]
-    return m
+    return messages.params_to_msg(params, stamp_ns, period_s)
 
 
 @pytest.fixture(scope='module')
