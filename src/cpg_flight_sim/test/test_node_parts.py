@@ -285,13 +285,6 @@ def test_tick_due():
 
 
 def test_the_parts_import_no_rclpy():
-    import subprocess
-    import sys
-    code = ('import sys\n'
-            'import cpg_flight_sim.node_params, cpg_flight_sim.command_intake, '
-            'cpg_flight_sim.lockstep, cpg_flight_sim.realtime, cpg_flight_sim.stepping, '
-            'cpg_flight_sim.messages\n'
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))\n")
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == '[]', out.stdout
+    from cpg_node_common.import_check import loaded_packages
+    parts = ('node_params', 'command_intake', 'lockstep', 'realtime', 'stepping', 'messages')
+    assert loaded_packages([f'cpg_flight_sim.{m}' for m in parts], ['rclpy']) == []

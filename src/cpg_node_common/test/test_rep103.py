@@ -1,12 +1,11 @@
 """cpg_node_common.rep103: the REP-103 edge conversions against their matrices, exact
 round trips (signed zeros and non-finite components included), and no rclpy."""
-import subprocess
-import sys
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cpg_node_common import rep103
+from cpg_node_common.import_check import loaded_packages
 
 RNG = np.random.default_rng(103)
 
@@ -49,10 +48,6 @@ def test_quaternions_match_s_r_f_and_round_trip():
 
 
 def test_the_package_and_rep103_import_no_ros():
-    code = ('import sys, cpg_node_common, cpg_node_common.rep103\n'
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', "
-            "'rcl_interfaces', 'builtin_interfaces', 'sensor_msgs', 'nav_msgs', 'std_msgs'))\n"
-            'print(bad)\n')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == '[]', out.stdout
+    assert loaded_packages(['cpg_node_common', 'cpg_node_common.rep103'],
+                           ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'sensor_msgs',
+                            'nav_msgs', 'std_msgs')) == []
